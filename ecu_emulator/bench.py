@@ -1,0 +1,138 @@
+"""The closed-loop bench with ideal sampling (no bus): plant + sensors + observer + controller.
+
+At each ECU tick k (t = kT): sample the sensors, evaluate the eq. 6 model terms from the
+measurement, let the observer give z_k, let the controller compute u_k, apply u_k to the plant
+(zero-order hold) and let the observer propagate with it. The plant integrates with
+``scenario.plant_substeps`` RK4 steps per period.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from ecu_emulator.config import ParamSet
+from ecu_emulator.metrics import Trace, compute
+from ecu_emulator.reference.controllers import ControlInput, Reference, make_controller
+from ecu_emulator.reference.observers import make_observer
+from ecu_emulator.scenario import Scenario
+from plant_sim.plant import Plant, PlantLimitError, equilibrium_state
+from plant_sim.sensors import Sensors
+from plant_sim.third_order import ThirdOrderModel
+
+
+def reference(sc: Scenario, t: float) -> Reference:
+    A, w = sc.ref_amplitude, 2.0 * math.pi * sc.ref_freq_hz
+    s, c = math.sin(w * t), math.cos(w * t)
+    return Reference(A * s, A * w * c, -A * w * w * s, -A * w * w * w * c)
+
+
+@dataclass
+class RunResult:
+    scenario: str
+    observer: str
+    controller: str
+    params: str
+    trace: Trace
+    metrics: dict[str, float]
+    diverged: str | None  # why the run stopped early, None if it completed
+
+
+def initial_state(sc: Scenario) -> list[float]:
+    r = reference(sc, 0.0)
+    if sc.start == "trajectory":
+        return equilibrium_state(sc.plant, r.x, r.v, r.a)
+    return equilibrium_state(sc.plant, r.x, 0.0, 0.0)
+
+
+def run_closed_loop(
+    sc: Scenario,
+    ps: ParamSet,
+    observer: str = "PABESO",
+    controller: str = "DBLF-CFBC",
+    progress: Callable[[float], None] | None = None,
+) -> RunResult:
+    T = ps.ecu.T
+    n = round(sc.duration / T)
+    plant = Plant(sc.plant, sc.build_disturbances())
+    s0 = initial_state(sc)
+    plant.set_state(s0)
+    sensors = Sensors(sc.sensors, seed=sc.seed)
+    model = ThirdOrderModel(sc.plant.with_(leakage="remark2", u_max=math.inf, tau_sv=0.0))
+    obs = make_observer(observer, ps.observer, sc.plant, T)
+    ctl = make_controller(controller, ps.controller, T)
+    ctl.reset()
+    # The ECU starts its estimate at the first measured position, on the reference's velocity and
+    # acceleration (it commands the trajectory from t = 0) and with no disturbance estimate.
+    m0 = sensors.sample(s0[0], s0[2], s0[3])
+    r0 = reference(sc, 0.0)
+    obs.reset((m0.x_L, r0.v, r0.a, 0.0))
+    sensors = Sensors(sc.sensors, seed=sc.seed)
+    rows: list[tuple[float, ...]] = []
+    diverged: str | None = None
+    wall0 = time.perf_counter()
+    sub = sc.plant_substeps
+    for k in range(n):
+        t = k * T
+        s = plant.s
+        meas = sensors.sample(s[0], s[2], s[3])
+        terms = model.terms(meas.x_L, meas.P_p, meas.P_r)
+        est = obs.estimate(meas, terms)
+        ref = reference(sc, t)
+        out = ctl.step(ControlInput(t, ref, meas, terms, est))
+        obs.propagate(out.u)
+        try:
+            plant.advance(out.u, T, sub)
+        except PlantLimitError as exc:
+            diverged = str(exc)
+        # true state and true jerk-channel residual d_ext of eq. 6 (from the first RK4 stage)
+        rate = plant.start_rate
+        acc = rate[1]
+        jerk = plant.jerk_from_rate(t, rate)
+        tt = model.terms(s[0], s[2], s[3])
+        u_eff = s[4] if sc.plant.tau_sv > 0.0 else min(max(out.u, -sc.plant.u_max), sc.plant.u_max)
+        d_ext = jerk - (tt.alpha_h * s[1] + tt.beta_h * acc + tt.gamma(u_eff) * u_eff + tt.d_phy)
+        z = est.z
+        rows.append(
+            (
+                t,
+                s[0],
+                s[1],
+                acc,
+                s[2],
+                s[3],
+                ref.x,
+                s[0] - ref.x,
+                out.k,
+                out.u,
+                z[0],
+                z[1],
+                z[2],
+                z[3],
+                est.w,
+                est.w_d,
+                est.P_L,
+                d_ext,
+                float(out.barrier_clamped),
+            )
+        )
+        if diverged:
+            break
+        if not math.isfinite(sum(plant.s) + sum(obs.z)):
+            diverged = f"non-finite state at t = {t + T:.4f} s"
+            break
+        if progress is not None and k % 200 == 0:
+            progress((k + 1) / n)
+    wall = time.perf_counter() - wall0
+    mat = np.asarray(rows, dtype=float).reshape(-1, len(Trace.COLUMNS))
+    tr = Trace(**{c: mat[:, i].copy() for i, c in enumerate(Trace.COLUMNS)})
+    m = compute(tr, T, sc.step_window())
+    sim = len(tr.t) * T
+    m.update({"sim_s": sim, "wall_s": wall, "rtf": sim / wall if wall > 0 else math.inf})
+    if progress is not None:
+        progress(1.0)
+    return RunResult(sc.name, obs.name, ctl.name, ps.name, tr, m, diverged)

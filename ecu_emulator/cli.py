@@ -1,0 +1,108 @@
+"""The ``aseha`` command line: ``run`` (one closed-loop run) and ``paper`` (Tables 2-4, Figures 3-13)."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from ecu_emulator.config import ConfigError, load_params
+from ecu_emulator.reference.controllers import CONTROLLERS
+from ecu_emulator.reference.observers import OBSERVERS
+from ecu_emulator.scenario import BUILTIN, ScenarioError, load_scenario
+
+SUMMARY_KEYS = (
+    ("rmse_xi1_m", "RMSE tracking error xi1", "m"),
+    ("max_abs_xi1_m", "max |xi1|", "m"),
+    ("iae_xi1", "IAE xi1 (time integral)", "m s"),
+    ("min_margin_m", "min barrier margin k - |xi1|", "m"),
+    ("violations", "barrier violations", "samples"),
+    ("std_u_A", "std of u", "A"),
+    ("iae_u", "IAE u (time integral)", "A s"),
+    ("rmse_e1_m", "RMSE position estimate e1", "m"),
+    ("rmse_e4", "RMSE disturbance estimate e4", "m/s^3"),
+    ("hf_frac", "xi1 energy share 130-180 rad/s", ""),
+    ("rtf", "real-time factor", "x"),
+)
+
+
+def _cmd_run(a: argparse.Namespace) -> int:
+    from ecu_emulator.bench import run_closed_loop
+    from ecu_emulator.outputs import summary, write_run
+    from ecu_emulator.progress import Progress
+
+    sc = load_scenario(a.scenario)
+    if a.duration is not None:
+        if a.duration <= 0:
+            raise ScenarioError("--duration must be > 0")
+        sc = dataclasses.replace(sc, duration=a.duration)
+    ps = load_params(a.params)
+    bar = Progress(1, enabled=None if not a.json else False)
+    bar.start(f"{a.controller} + {a.observer} on {sc.name}")
+    r = run_closed_loop(sc, ps, a.observer, a.controller, progress=bar.draw)
+    bar.close()
+    s = summary(r)
+    if a.out is not None:
+        paths = write_run(r, Path(a.out))
+        s["out"] = {k: str(v) for k, v in paths.items()}
+    if a.json:
+        print(json.dumps(s))
+    else:
+        print(f"{r.controller} + {r.observer}, scenario {r.scenario}, params {r.params}, {r.metrics['sim_s']:.3f} s")
+        if r.diverged:
+            print(f"DIVERGED: {r.diverged}")
+        for key, label, unit in SUMMARY_KEYS:
+            v = s.get(key)
+            txt = "n/a" if v is None else (f"{v:d}" if isinstance(v, int) else f"{v:.4g}")
+            print(f"  {label:<34} {txt:>12} {unit}")
+        if a.out is not None:
+            print(f"  written to {a.out}/ (metrics.json, trace.csv, overview.png)")
+    return 0 if r.diverged is None else 3
+
+
+def _cmd_paper(a: argparse.Namespace) -> int:
+    from ecu_emulator.paper import reproduce
+
+    out = Path(a.out)
+    res = reproduce(load_params(a.params), out, progress=not a.quiet)
+    print(f"wrote {out}/tables.json, {out}/report.md and {len(res['figures'])} figures")
+    for line in res["verdicts"]:
+        print(f"  {line}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="aseha", description="Virtual suspension ECU bench (ASEHA, PABESO + DBLF-CFBC)")
+    sub = p.add_subparsers(dest="cmd", required=True)
+    r = sub.add_parser("run", help="one closed-loop run")
+    r.add_argument("--scenario", default="step", help=f"built-in ({', '.join(BUILTIN)}) or a TOML file")
+    r.add_argument("--observer", default="PABESO", type=str.upper, choices=list(OBSERVERS))
+    r.add_argument("--controller", default="DBLF-CFBC", type=str.upper, choices=list(CONTROLLERS))
+    r.add_argument("--params", default="default", help="printed | default | a TOML file")
+    r.add_argument("--duration", type=float, default=None, help="override the scenario duration (s)")
+    r.add_argument("--out", default=None, help="directory for metrics.json, trace.csv and plots")
+    r.add_argument("--json", action="store_true", help="print one JSON object")
+    r.set_defaults(func=_cmd_run)
+    pp = sub.add_parser("paper", help="reproduce Tables 2-4 and Figures 3-13 with a report")
+    pp.add_argument("--out", required=True)
+    pp.add_argument("--params", default="default", help="printed | default | a TOML file")
+    pp.add_argument("--quiet", action="store_true", help="no progress bar")
+    pp.set_defaults(func=_cmd_paper)
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        rc: int = args.func(args)
+    except (ConfigError, ScenarioError) as exc:
+        print(f"aseha: error: {exc}", file=sys.stderr)
+        return 2
+    return rc
+
+
+if __name__ == "__main__":
+    sys.exit(main())

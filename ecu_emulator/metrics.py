@@ -1,0 +1,144 @@
+"""The one metrics module: every figure the bench, the paper reproduction and the tests report.
+
+Definitions (T = ECU period, sums over the N samples of the run unless said otherwise):
+- ``rmse_xi1_m`` = sqrt(mean(xi1^2)), xi1 = x_L - x_d (true position);
+- ``iae_xi1`` = sum |xi1| T (m s, a time integral); ``iae_xi1_samples`` = sum |xi1| (the paper's
+  Table 4 values fit this plain sum over 1 kHz samples, not a time integral);
+- ``max_abs_xi1_m``; ``min_margin_m`` = min (k - |xi1|); ``violations`` = #samples with |xi1| >= k;
+- ``std_u_A``; ``iae_u`` = sum |u| T (A s); ``iae_u_samples`` = sum |u|;
+- ``rmse_e1_m``, ``max_e1_m`` with e1 = x_L - z1 (true position minus its estimate);
+- ``rmse_e4``, ``max_e4`` with e4 = d_ext - z4 (m/s^3), d_ext the true jerk-channel residual of
+  eq. 6 (plant jerk minus the model's prediction from the true state);
+- ``iae_e4`` = sum |e4| T;
+- step case (Table 2), on the window [t_on, t_off) of the jerk step of amplitude D:
+  ``pe_m`` = max |e1| in the window; ``ct_s`` = time from t_on until |z4 - z4_before - D| stays
+  within 5 % of |D| until t_off (NaN if never); ``os_pct`` = max(0, max(z4 - z4_before)/D - 1) x 100;
+- ``hf_frac`` = share of xi1's energy (after removing its mean) in 130-180 rad/s, the lightly damped
+  hydraulic mode that delay excites (DESIGN.md section 5);
+- ``sim_s`` simulated, ``wall_s`` wall-clock, ``rtf`` = sim_s / wall_s.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass
+class Trace:
+    """Per-sample signals of one closed-loop run, all numpy arrays of one length."""
+
+    t: np.ndarray
+    x: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
+    Pp: np.ndarray
+    Pr: np.ndarray
+    xd: np.ndarray
+    xi1: np.ndarray
+    k: np.ndarray
+    u: np.ndarray
+    z1: np.ndarray
+    z2: np.ndarray
+    z3: np.ndarray
+    z4: np.ndarray
+    w: np.ndarray
+    w_d: np.ndarray
+    P_L: np.ndarray
+    d_ext: np.ndarray
+    clamped: np.ndarray
+
+    COLUMNS = (
+        "t",
+        "x",
+        "v",
+        "a",
+        "Pp",
+        "Pr",
+        "xd",
+        "xi1",
+        "k",
+        "u",
+        "z1",
+        "z2",
+        "z3",
+        "z4",
+        "w",
+        "w_d",
+        "P_L",
+        "d_ext",
+        "clamped",
+    )
+
+    def as_matrix(self) -> np.ndarray:
+        return np.column_stack([getattr(self, c).astype(float) for c in self.COLUMNS])
+
+
+def _rms(a: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(a * a))) if a.size else math.nan
+
+
+def band_fraction(sig: np.ndarray, T: float, lo: float, hi: float) -> float:
+    """Share of the energy of ``sig`` (mean removed) between lo and hi rad/s."""
+    s = sig - np.mean(sig)
+    if s.size < 8:
+        return math.nan
+    P = np.abs(np.fft.rfft(s * np.hanning(s.size))) ** 2
+    w = 2.0 * math.pi * np.fft.rfftfreq(s.size, T)
+    tot = float(P[1:].sum())
+    if tot <= 0.0:
+        return 0.0
+    return float(P[(w >= lo) & (w <= hi)].sum() / tot)
+
+
+def step_metrics(tr: Trace, T: float, window: tuple[float, float, float]) -> dict[str, float]:
+    t_on, t_off, D = window
+    e1 = tr.x - tr.z1
+    inw = (tr.t >= t_on) & (tr.t < t_off)
+    if not inw.any() or D == 0.0:
+        return {"pe_m": math.nan, "ct_s": math.nan, "os_pct": math.nan}
+    i0 = int(np.argmax(inw))
+    base = float(tr.z4[i0 - 1]) if i0 > 0 else 0.0
+    resp = tr.z4[inw] - base
+    tw = tr.t[inw]
+    bad = np.abs(resp - D) > 0.05 * abs(D)
+    if not bad.any():
+        ct = 0.0
+    elif bad[-1]:
+        ct = math.nan
+    else:
+        last_bad = int(np.nonzero(bad)[0][-1])
+        ct = float(tw[last_bad + 1] - t_on)
+    os = max(0.0, float(np.max(resp / D)) - 1.0) * 100.0
+    return {"pe_m": float(np.max(np.abs(e1[inw]))), "ct_s": ct, "os_pct": os}
+
+
+def compute(tr: Trace, T: float, step_window: tuple[float, float, float] | None = None) -> dict[str, float]:
+    xi1 = tr.xi1
+    e1 = tr.x - tr.z1
+    e4 = tr.d_ext - tr.z4
+    finite_k = np.isfinite(tr.k)
+    margin = tr.k - np.abs(xi1)
+    m: dict[str, float] = {
+        "rmse_xi1_m": _rms(xi1),
+        "iae_xi1": float(np.sum(np.abs(xi1)) * T),
+        "iae_xi1_samples": float(np.sum(np.abs(xi1))),
+        "max_abs_xi1_m": float(np.max(np.abs(xi1))),
+        "min_margin_m": float(np.min(margin[finite_k])) if finite_k.any() else math.inf,
+        "violations": int(np.sum(np.abs(xi1[finite_k]) >= tr.k[finite_k])),
+        "std_u_A": float(np.std(tr.u)),
+        "iae_u": float(np.sum(np.abs(tr.u)) * T),
+        "iae_u_samples": float(np.sum(np.abs(tr.u))),
+        "rmse_e1_m": _rms(e1),
+        "max_e1_m": float(np.max(np.abs(e1))),
+        "rmse_e4": _rms(e4),
+        "max_e4": float(np.max(np.abs(e4))),
+        "iae_e4": float(np.sum(np.abs(e4)) * T),
+        "hf_frac": band_fraction(xi1, T, 130.0, 180.0),
+        "barrier_clamps": int(np.sum(tr.clamped)),
+    }
+    if step_window is not None:
+        m.update(step_metrics(tr, T, step_window))
+    return m

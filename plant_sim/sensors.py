@@ -1,0 +1,57 @@
+"""Position and pressure sensors: sampling with a resolution (quantization) and Gaussian noise."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True, slots=True)
+class SensorSpec:
+    """One channel: ``resolution`` (LSB, 0 = ideal) and ``noise_std`` (same unit, 0 = none)."""
+
+    resolution: float = 0.0
+    noise_std: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.resolution < 0.0 or self.noise_std < 0.0:
+            raise ValueError("sensor resolution and noise must be >= 0")
+
+
+@dataclass(frozen=True, slots=True)
+class SensorSuite:
+    position: SensorSpec = SensorSpec()
+    pressure: SensorSpec = SensorSpec()
+
+
+@dataclass(frozen=True, slots=True)
+class Measurement:
+    x_L: float  # m
+    P_p: float  # Pa
+    P_r: float  # Pa
+
+
+class Sensors:
+    """Samples the plant state; noise from a seeded generator, then rounding to the resolution."""
+
+    def __init__(self, suite: SensorSuite, seed: int = 0) -> None:
+        self.suite = suite
+        self._rng = np.random.default_rng(seed + 7919)
+
+    @staticmethod
+    def _quantize(v: float, q: float) -> float:
+        return round(v / q) * q if q > 0.0 else v
+
+    def _channel(self, v: float, spec: SensorSpec) -> float:
+        if spec.noise_std > 0.0:
+            v += spec.noise_std * float(self._rng.standard_normal())
+        return self._quantize(v, spec.resolution)
+
+    def sample(self, x_L: float, P_p: float, P_r: float) -> Measurement:
+        s = self.suite
+        return Measurement(
+            self._channel(x_L, s.position),
+            self._channel(P_p, s.pressure),
+            self._channel(P_r, s.pressure),
+        )

@@ -1,0 +1,83 @@
+"""The third-order form of the ASEHA (paper eq. 6) from measured x_L, P_p, P_r.
+
+Derived by differentiating the force balance (eq. 1) and substituting eqs. 2-3 with Remark 2's
+leakage approximation ``(P_p - P_r)(A_p + A_r) ~ 2 (P_p A_p - P_r A_r)``. With
+
+    cl = 2 beta_e c_ip / (A_p + A_r) * (A_p / V_p + A_r / V_r)
+
+the terms are (DESIGN.md section 3; the printed ``A_p/V_r`` twice in gamma_u is a typo):
+
+    alpha_h = -(beta_e / m)(A_p^2 / V_p + A_r^2 / V_r) - cl * B / m
+    beta_h  = -B / m - cl
+    gamma_u = (beta_e / m) k_t k_sv (A_p Psi_1 / V_p + A_r Psi_2 / V_r)
+    d_phy   = -cl * g + (beta_e / m)(A_r / V_r) c_ep P_r
+
+so that  x3' = alpha_h x2 + beta_h x3 + gamma_u u + d_phy + d_ext  with x3 = x_L''.
+This module is the float reference of the firmware's ``aseha_model`` and is shared by the plant
+tests, the observers and the controllers.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from plant_sim.params import PlantParams
+
+
+def _sqrt0(v: float) -> float:
+    """Square root guarded at zero pressure drop (the model keeps gamma_u >= 0)."""
+    return math.sqrt(v) if v > 0.0 else 0.0
+
+
+def psi(p: PlantParams, P_p: float, P_r: float, positive: bool) -> tuple[float, float]:
+    """Direction-dependent pressure-flow terms (Psi_1, Psi_2) of eq. 4 for sign(u)."""
+    if positive:
+        return _sqrt0(p.P_s - P_p), _sqrt0(P_r - p.P_0)
+    return _sqrt0(P_p - p.P_0), _sqrt0(p.P_s - P_r)
+
+
+@dataclass(frozen=True, slots=True)
+class ModelTerms:
+    alpha_h: float  # s^-2
+    beta_h: float  # s^-1
+    gamma_pos: float  # m/s^3 per A, for u >= 0
+    gamma_neg: float  # m/s^3 per A, for u < 0
+    d_phy: float  # m/s^3
+
+    def gamma(self, u: float) -> float:
+        return self.gamma_pos if u >= 0.0 else self.gamma_neg
+
+
+class ThirdOrderModel:
+    """Eq. 6 coefficients for a nominal parameter set, evaluated from measurements."""
+
+    def __init__(self, p: PlantParams) -> None:
+        self.p = p
+        self._bm = p.beta_e / p.m_L
+        self._cl0 = 2.0 * p.beta_e * p.c_ip / (p.A_p + p.A_r)
+        self._gq = self._bm * p.k_q
+
+    def cl(self, x: float) -> float:
+        p = self.p
+        return self._cl0 * (p.A_p / p.V_p(x) + p.A_r / p.V_r(x))
+
+    def terms(self, x: float, P_p: float, P_r: float) -> ModelTerms:
+        p = self.p
+        Vp = p.V_p0 + p.A_p * x
+        Vr = p.V_r0 - p.A_r * x
+        ApVp = p.A_p / Vp
+        ArVr = p.A_r / Vr
+        cl = self._cl0 * (ApVp + ArVr)
+        bm = self._bm
+        alpha = -bm * (p.A_p * ApVp + p.A_r * ArVr) - cl * p.B / p.m_L
+        beta = -p.B / p.m_L - cl
+        gq = self._gq
+        # Psi_1, Psi_2 of eq. 4 for u >= 0 and for u < 0, guarded at zero pressure drop
+        sq = math.sqrt
+        s1p, s2p = sq(max(p.P_s - P_p, 0.0)), sq(max(P_r - p.P_0, 0.0))
+        s1n, s2n = sq(max(P_p - p.P_0, 0.0)), sq(max(p.P_s - P_r, 0.0))
+        gpos = gq * (ApVp * s1p + ArVr * s2p)
+        gneg = gq * (ApVp * s1n + ArVr * s2n)
+        dphy = -cl * p.g + bm * ArVr * p.c_ep * P_r
+        return ModelTerms(alpha, beta, gpos, gneg, dphy)
