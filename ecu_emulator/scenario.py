@@ -111,7 +111,7 @@ BUILTIN: dict[str, Scenario] = {
     "step": Scenario("step", disturbances=_paper_step()),
     "compound": Scenario("compound", disturbances=_paper_compound()),
     "none": Scenario("none"),
-    "force-step": Scenario("force-step", disturbances=(DisturbanceSpec("force", "step", 3000.0, 1.0, 5.0),)),
+    "force-step": Scenario("force-step", disturbances=(DisturbanceSpec("force", "step", 8000.0, 1.0, 5.0),)),
     "physical-leakage": Scenario("physical-leakage", disturbances=_paper_step(), plant=PlantParams(leakage="physical")),
 }
 

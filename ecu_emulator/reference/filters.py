@@ -63,6 +63,10 @@ class CommandFilter:
         self._u_prev = alpha0
         self.started = True
 
+    def update_prev(self, alpha_prev: float) -> None:
+        """Set the sample before the first one (the predictive hold extrapolates from it)."""
+        self._u_prev = alpha_prev
+
     def update(self, alpha: float) -> None:
         """Advance one period with the input sample alpha_k."""
         du = alpha - (self._u_prev if self._u_prev is not None else alpha)
@@ -92,6 +96,10 @@ class Compensator:
     def reset(self) -> None:
         self.v = 0.0
         self._in_prev = None
+
+    def update_prev(self, inp_prev: float) -> None:
+        """Set the sample before the first one (the predictive hold extrapolates from it)."""
+        self._in_prev = inp_prev
 
     def rate(self, inp: float) -> float:
         """v' at the current sample (the controller uses it in eq. 27)."""
