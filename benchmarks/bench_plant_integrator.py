@@ -45,8 +45,14 @@ def replay_ivp(u: np.ndarray, method: str, rtol: float) -> np.ndarray:
     xs = np.empty(len(u))
     for k, uk in enumerate(u):
         uu = float(uk)
-        sol = solve_ivp(lambda t, y, uu=uu: p.rhs(t, y, uu), (k * T, (k + 1) * T), s, method=method,
-                        rtol=rtol, atol=rtol * np.array([1e-3, 1e-2, 1e6, 1e6, 1e-3]))
+        sol = solve_ivp(
+            lambda t, y, uu=uu: p.rhs(t, y, uu),
+            (k * T, (k + 1) * T),
+            s,
+            method=method,
+            rtol=rtol,
+            atol=rtol * np.array([1e-3, 1e-2, 1e6, 1e6, 1e-3]),
+        )
         s = sol.y[:, -1]
         xs[k] = s[0]
     return xs
@@ -78,8 +84,10 @@ def main() -> None:
                 break
             rtol /= 10.0
         t_ivp, _ = timed(lambda m=method, r=rtol: replay_ivp(u, m, r), n)
-        print(f"  solve_ivp {method:<7}: {t_ivp * 1e3:8.1f} ms, max |x error| {err:.2e} m at rtol {rtol:.0e}"
-              f"  -> ratio solve_ivp/RK4 = {t_ivp / t_ours:.1f}x")
+        print(
+            f"  solve_ivp {method:<7}: {t_ivp * 1e3:8.1f} ms, max |x error| {err:.2e} m at rtol {rtol:.0e}"
+            f"  -> ratio solve_ivp/RK4 = {t_ivp / t_ours:.1f}x"
+        )
 
 
 if __name__ == "__main__":

@@ -11,23 +11,51 @@ from ecu_emulator.cli import main
 from ecu_emulator.outputs import read_trace
 
 JSON_KEYS = {
-    "rmse_xi1_m", "iae_xi1", "max_abs_xi1_m", "min_margin_m", "violations", "std_u_A", "iae_u", "rmse_e1_m",
-    "max_e1_m", "rmse_e4", "max_e4", "sim_s", "wall_s", "rtf",
+    "rmse_xi1_m",
+    "iae_xi1",
+    "max_abs_xi1_m",
+    "min_margin_m",
+    "violations",
+    "std_u_A",
+    "iae_u",
+    "rmse_e1_m",
+    "max_e1_m",
+    "rmse_e4",
+    "max_e4",
+    "sim_s",
+    "wall_s",
+    "rtf",
 }
 
 
 def test_run_json_has_every_key(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["run", "--duration", "0.5", "--json"]) == 0
     d = json.loads(capsys.readouterr().out)
-    assert JSON_KEYS <= set(d)
+    assert set(d) >= JSON_KEYS
     assert d["violations"] == 0 and d["sim_s"] == pytest.approx(0.5)
     assert d["controller"] == "DBLF-CFBC" and d["observer"] == "PABESO" and d["params"] == "default"
 
 
 def test_run_out_writes_metrics_trace_and_plot(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "run"
-    assert main(["run", "--scenario", "compound", "--observer", "vbeso", "--controller", "fblf",
-                 "--duration", "0.4", "--out", str(out)]) == 0
+    assert (
+        main(
+            [
+                "run",
+                "--scenario",
+                "compound",
+                "--observer",
+                "vbeso",
+                "--controller",
+                "fblf",
+                "--duration",
+                "0.4",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
     text = capsys.readouterr().out
     assert "RMSE tracking error" in text and "FBLF + VBESO" in text
     m = json.loads((out / "metrics.json").read_text())

@@ -16,7 +16,15 @@ def test_printed_is_the_paper() -> None:
     assert (c.k0, c.lambda_c, c.mu_c, c.k_inf, c.k_fixed) == (0.05, 5, 1e-4, 0.008, 0.02)
     o = PRINTED.observer
     assert (o.w_min, o.w_max, o.P_nom, o.delta_P, o.eta, o.P_max, o.tau, o.K_f) == (
-        15, 40, 2.82e6, 1e6, 3, 1e7, 0.2, 0.01)
+        15,
+        40,
+        2.82e6,
+        1e6,
+        3,
+        1e7,
+        0.2,
+        0.01,
+    )
 
 
 def test_default_deviates_only_where_documented() -> None:
@@ -54,7 +62,11 @@ def test_params_toml_override_and_errors(tmp_path: Path) -> None:
 
 
 def test_scenario_toml_and_errors(tmp_path: Path) -> None:
-    sc = load_scenario(_write(tmp_path, "s.toml", """
+    sc = load_scenario(
+        _write(
+            tmp_path,
+            "s.toml",
+            """
 name = "bump"
 duration = 2.0
 [reference]
@@ -68,7 +80,9 @@ freq_hz = 1.5
 leakage = "physical"
 [sensors]
 position_resolution = 1e-6
-"""))
+""",
+        )
+    )
     assert sc.name == "bump" and sc.duration == 2.0 and sc.plant.leakage == "physical"
     assert sc.build_disturbances().force.value(1 / 6) == pytest.approx(500.0)
     bad = {

@@ -33,7 +33,7 @@ def _ode_reference(rhs, x0: list[float], n: int, u_of_t) -> np.ndarray:  # type:
     out = [list(x0)]
     x = list(x0)
     for k in range(n):
-        sol = solve_ivp(lambda t, y: rhs(y, u_of_t(t, k)), (k * T, (k + 1) * T), x, rtol=1e-12, atol=1e-14)
+        sol = solve_ivp(lambda t, y, k=k: rhs(y, u_of_t(t, k)), (k * T, (k + 1) * T), x, rtol=1e-12, atol=1e-14)
         x = list(sol.y[:, -1])
         out.append(x)
     return np.array(out)

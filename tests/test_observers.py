@@ -57,7 +57,7 @@ def test_smoothing_filter_eq8_step_response() -> None:
     w_d = pabeso_bandwidth(OP, hi)
     jump = w_d - OP.w_min
     ws = []
-    for _ in range(int(round(OP.tau / T)) + 1):
+    for _ in range(round(OP.tau / T) + 1):
         ws.append(obs.estimate(_meas_for_PL(hi), TERMS).w)
         obs.propagate(0.0)
     assert ws[0] - OP.w_min == pytest.approx(OP.K_f * jump, rel=1e-9)

@@ -16,7 +16,7 @@ from ecu_emulator.scenario import BUILTIN
 from plant_sim.disturbance import Disturbances, Noise, Sine, Step, paper_compound, paper_step
 from plant_sim.params import PlantParams
 from plant_sim.plant import Plant, equilibrium_state
-from plant_sim.sensors import SensorSpec, SensorSuite, Sensors
+from plant_sim.sensors import Sensors, SensorSpec, SensorSuite
 from plant_sim.third_order import ThirdOrderModel
 
 P = PlantParams()
@@ -44,7 +44,7 @@ def test_table1_derived_constants() -> None:
     assert m.alpha_h == pytest.approx(-1.79e4, rel=5e-3)  # DESIGN.md section 3
     # hydraulic natural frequency sqrt(-alpha_h) over the stroke: 126-151 rad/s
     wn = [math.sqrt(-ThirdOrderModel(P).terms(x, 2.8e6, 0.8e6).alpha_h) for x in (-0.05, 0.0, 0.05)]
-    assert 120 < min(wn) and max(wn) < 155
+    assert min(wn) > 120 and max(wn) < 155
 
 
 @settings(max_examples=300, deadline=None)
@@ -80,7 +80,7 @@ def test_physical_leakage_breaks_remark2_by_tens_to_hundreds_of_m_s3() -> None:
     for x in np.linspace(-0.05, 0.05, 5):
         s = equilibrium_state(P, float(x), 0.0)
         errs.append(abs(_eq6_residual(plant, s, s[4])))
-    assert 40.0 < min(errs) and max(errs) < 500.0
+    assert min(errs) > 40.0 and max(errs) < 500.0
     assert max(errs) > 10 * 10.0  # far above the paper's 10 m/s^3 test disturbance
 
 
