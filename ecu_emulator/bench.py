@@ -1,9 +1,8 @@
-"""The closed-loop bench with ideal sampling (no bus): plant + sensors + observer + controller.
+"""The closed-loop bench with ideal sampling (no bus): plant + sensors + the ECU task.
 
-At each ECU tick k (t = kT): sample the sensors, evaluate the eq. 6 model terms from the
-measurement, let the observer give z_k, let the controller compute u_k, apply u_k to the plant
-(zero-order hold) and let the observer propagate with it. The plant integrates with
-``scenario.plant_substeps`` RK4 steps per period.
+At each ECU tick k (t = kT): sample the sensors, run the ECU task (``ecu_algorithm``: model terms,
+observer, controller, observer propagation) on the measurement, and apply u_k to the plant
+(zero-order hold). The plant integrates with ``scenario.plant_substeps`` RK4 steps per period.
 """
 
 from __future__ import annotations
@@ -16,10 +15,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from ecu_emulator.config import ParamSet
+from ecu_emulator.ecu_algorithm import make_ecu
 from ecu_emulator.metrics import Trace, compute
-from ecu_emulator.reference.controllers import ControlInput, Reference, make_controller
-from ecu_emulator.reference.observers import make_observer
+from ecu_emulator.reference.controllers import Reference
 from ecu_emulator.scenario import Scenario
+from plant_sim.params import PlantParams
 from plant_sim.plant import Plant, PlantLimitError, equilibrium_state
 from plant_sim.sensors import Sensors
 from plant_sim.third_order import ThirdOrderModel
@@ -40,6 +40,7 @@ class RunResult:
     trace: Trace
     metrics: dict[str, float]
     diverged: str | None  # why the run stopped early, None if it completed
+    backend: str = "mil"
 
 
 def initial_state(sc: Scenario) -> list[float]:
@@ -55,6 +56,7 @@ def run_closed_loop(
     observer: str = "PABESO",
     controller: str = "DBLF-CFBC",
     progress: Callable[[float], None] | None = None,
+    backend: str = "mil",
 ) -> RunResult:
     T = ps.ecu.T
     n = round(sc.duration / T)
@@ -62,15 +64,13 @@ def run_closed_loop(
     s0 = initial_state(sc)
     plant.set_state(s0)
     sensors = Sensors(sc.sensors, seed=sc.seed)
-    model = ThirdOrderModel(sc.plant.with_(leakage="remark2", u_max=math.inf, tau_sv=0.0))
-    obs = make_observer(observer, ps.observer, sc.plant, T)
-    ctl = make_controller(controller, ps.controller, T)
-    ctl.reset()
+    ecu = make_ecu(backend, ps, observer, controller)
+    model = ThirdOrderModel(PlantParams())  # the ECU's nominal model: d_ext is what it must estimate
     # The ECU starts its estimate at the first measured position, on the reference's velocity and
     # acceleration (it commands the trajectory from t = 0) and with no disturbance estimate.
     m0 = sensors.sample(s0[0], s0[2], s0[3])
     r0 = reference(sc, 0.0)
-    obs.reset((m0.x_L, r0.v, r0.a, 0.0))
+    ecu.reset((m0.x_L, r0.v, r0.a, 0.0))
     sensors = Sensors(sc.sensors, seed=sc.seed)
     rows: list[tuple[float, ...]] = []
     diverged: str | None = None
@@ -80,11 +80,8 @@ def run_closed_loop(
         t = k * T
         s = plant.s
         meas = sensors.sample(s[0], s[2], s[3])
-        terms = model.terms(meas.x_L, meas.P_p, meas.P_r)
-        est = obs.estimate(meas, terms)
         ref = reference(sc, t)
-        out = ctl.step(ControlInput(t, ref, meas, terms, est))
-        obs.propagate(out.u)
+        out = ecu.step(t, ref, meas)
         try:
             plant.advance(out.u, T, sub)
         except PlantLimitError as exc:
@@ -96,7 +93,7 @@ def run_closed_loop(
         tt = model.terms(s[0], s[2], s[3])
         u_eff = s[4] if sc.plant.tau_sv > 0.0 else min(max(out.u, -sc.plant.u_max), sc.plant.u_max)
         d_ext = jerk - (tt.alpha_h * s[1] + tt.beta_h * acc + tt.gamma(u_eff) * u_eff + tt.d_phy)
-        z = est.z
+        z = out.z
         rows.append(
             (
                 t,
@@ -113,16 +110,16 @@ def run_closed_loop(
                 z[1],
                 z[2],
                 z[3],
-                est.w,
-                est.w_d,
-                est.P_L,
+                out.w,
+                out.w_d,
+                out.P_L,
                 d_ext,
-                float(out.barrier_clamped),
+                float(out.clamped),
             )
         )
         if diverged:
             break
-        if not math.isfinite(sum(plant.s) + sum(obs.z)):
+        if not math.isfinite(sum(plant.s) + sum(out.z)):
             diverged = f"non-finite state at t = {t + T:.4f} s"
             break
         if progress is not None and k % 200 == 0:
@@ -135,4 +132,4 @@ def run_closed_loop(
     m.update({"sim_s": sim, "wall_s": wall, "rtf": sim / wall if wall > 0 else math.inf})
     if progress is not None:
         progress(1.0)
-    return RunResult(sc.name, obs.name, ctl.name, ps.name, tr, m, diverged)
+    return RunResult(sc.name, ecu.observer, ecu.controller, ps.name, tr, m, diverged, backend)
