@@ -10,7 +10,8 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -41,6 +42,20 @@ class RunResult:
     metrics: dict[str, float]
     diverged: str | None  # why the run stopped early, None if it completed
     backend: str = "mil"
+    extra: dict[str, Any] = field(default_factory=dict)  # bus figures etc. (added to the summary)
+
+
+def true_d_ext(
+    plant: Plant, model: ThirdOrderModel, t: float, s: list[float], u_cmd: float, rate: tuple[float, ...]
+) -> tuple[float, float]:
+    """(acceleration, d_ext): the plant's jerk minus what the ECU's nominal eq. 6 model predicts from
+    the true state and the applied current, i.e. the disturbance the observer has to estimate."""
+    p = plant.p
+    acc = rate[1]
+    jerk = plant.jerk_from_rate(t, rate)
+    tt = model.terms(s[0], s[2], s[3])
+    u = s[4] if p.tau_sv > 0.0 else min(max(u_cmd, -p.u_max), p.u_max)
+    return acc, jerk - (tt.alpha_h * s[1] + tt.beta_h * acc + tt.gamma(u) * u + tt.d_phy)
 
 
 def initial_state(sc: Scenario) -> list[float]:
@@ -87,12 +102,7 @@ def run_closed_loop(
         except PlantLimitError as exc:
             diverged = str(exc)
         # true state and true jerk-channel residual d_ext of eq. 6 (from the first RK4 stage)
-        rate = plant.start_rate
-        acc = rate[1]
-        jerk = plant.jerk_from_rate(t, rate)
-        tt = model.terms(s[0], s[2], s[3])
-        u_eff = s[4] if sc.plant.tau_sv > 0.0 else min(max(out.u, -sc.plant.u_max), sc.plant.u_max)
-        d_ext = jerk - (tt.alpha_h * s[1] + tt.beta_h * acc + tt.gamma(u_eff) * u_eff + tt.d_phy)
+        acc, d_ext = true_d_ext(plant, model, t, s, out.u, plant.start_rate)
         z = out.z
         rows.append(
             (

@@ -9,6 +9,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from ecu_emulator.canbus.vtime import BusUnavailableError
 from ecu_emulator.config import ConfigError, load_params
 from ecu_emulator.reference.controllers import CONTROLLERS
 from ecu_emulator.reference.observers import OBSERVERS
@@ -41,8 +42,22 @@ def _cmd_run(a: argparse.Namespace) -> int:
         sc = dataclasses.replace(sc, duration=a.duration)
     ps = load_params(a.params)
     bar = Progress(1, enabled=None if not a.json else False)
-    bar.start(f"{a.controller} + {a.observer} on {sc.name}")
-    r = run_closed_loop(sc, ps, a.observer, a.controller, progress=bar.draw)
+    bar.start(f"{a.controller} + {a.observer} on {sc.name} ({a.bus} bus)")
+    if a.bus == "none":
+        r = run_closed_loop(sc, ps, a.observer, a.controller, progress=bar.draw, backend=a.backend)
+    else:
+        from ecu_emulator.bus_bench import BusOptions, run_over_bus
+
+        opts = BusOptions(
+            interface=a.bus,
+            channel=a.channel or ("aseha-bench" if a.bus == "virtual" else "vcan0"),
+            timing=a.timing,
+            release=a.release,
+            compute_us=a.compute_us,
+            log_dir=Path(a.out) if a.out is not None else None,
+            log_format=a.log_format,
+        )
+        r = run_over_bus(sc, ps, a.observer, a.controller, a.backend, opts, progress=bar.draw)
     bar.close()
     s = summary(r)
     if a.out is not None:
@@ -51,16 +66,47 @@ def _cmd_run(a: argparse.Namespace) -> int:
     if a.json:
         print(json.dumps(s))
     else:
-        print(f"{r.controller} + {r.observer}, scenario {r.scenario}, params {r.params}, {r.metrics['sim_s']:.3f} s")
+        print(
+            f"{r.controller} + {r.observer} ({r.backend.upper()}), scenario {r.scenario}, params {r.params}, "
+            f"bus {a.bus}, {r.metrics['sim_s']:.3f} s"
+        )
         if r.diverged:
             print(f"DIVERGED: {r.diverged}")
         for key, label, unit in SUMMARY_KEYS:
             v = s.get(key)
             txt = "n/a" if v is None else (f"{v:d}" if isinstance(v, int) else f"{v:.4g}")
             print(f"  {label:<34} {txt:>12} {unit}")
+        if r.extra:
+            fr = r.extra["frames"]
+            print(f"  {'frames':<34} " + ", ".join(f"{k} {v}" for k, v in fr.items()))
+            print(f"  {'bus load':<34} {r.extra['bus_load_pct']:>12.1f} % of {a.bus} at 500 kbit/s")
+        if s.get("hf_frac") is not None and s["hf_frac"] > 0.5:
+            print("  NOTE: most of xi1's energy sits at the 130-180 rad/s hydraulic mode: the loop oscillates")
+            print("        (sampling-to-actuation delay is not compensated; see DESIGN.md section 3)")
         if a.out is not None:
-            print(f"  written to {a.out}/ (metrics.json, trace.csv, overview.png)")
+            print(f"  written to {a.out}/ (metrics.json, trace.csv, overview.png{', bus log' if r.extra else ''})")
     return 0 if r.diverged is None else 3
+
+
+def _cmd_replay(a: argparse.Namespace) -> int:
+    from ecu_emulator.replay import replay
+
+    rr = replay(
+        Path(a.log), load_scenario(a.scenario), load_params(a.params), a.observer, a.controller, a.backend, a.timing
+    )
+    d = dataclasses.asdict(rr) | {"ok": rr.ok}
+    if a.json:
+        print(json.dumps(d))
+    else:
+        print(
+            f"replay of {a.log}: {rr.sensor_frames} sensor frames -> {rr.replayed_commands} commands "
+            f"({rr.recorded_commands} recorded)"
+        )
+        print(
+            f"  identical frames {rr.identical}/{rr.compared}, max |du| {rr.max_abs_du_A:.3g} A"
+            + (f", first mismatch at command {rr.first_mismatch}" if rr.first_mismatch is not None else "")
+        )
+    return 0 if rr.ok else 1
 
 
 def _cmd_paper(a: argparse.Namespace) -> int:
@@ -85,7 +131,34 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--duration", type=float, default=None, help="override the scenario duration (s)")
     r.add_argument("--out", default=None, help="directory for metrics.json, trace.csv and plots")
     r.add_argument("--json", action="store_true", help="print one JSON object")
+    r.add_argument("--backend", default="mil", choices=["mil", "sil"], help="float reference or firmware")
+    r.add_argument(
+        "--bus",
+        default="virtual",
+        choices=["virtual", "socketcan", "remote", "none"],
+        help="python-can interface between plant and ECU (none: ideal sampling, no frames)",
+    )
+    r.add_argument("--channel", default=None, help="bus channel (default aseha-bench, vcan0 for socketcan)")
+    r.add_argument(
+        "--timing",
+        default="exact",
+        choices=["exact", "worst", "ideal"],
+        help="frame transmission time: bit-stuffed length, worst-case stuffing, or zero",
+    )
+    r.add_argument("--release", default="arrival", choices=["arrival", "timer"], help="ECU task release")
+    r.add_argument("--compute-us", type=int, default=0, help="ECU task time before its frames are queued")
+    r.add_argument("--log-format", default="log", choices=["asc", "blf", "log"], help="bus log format (with --out)")
     r.set_defaults(func=_cmd_run)
+    rp = sub.add_parser("replay", help="feed a recorded log's sensor frames to the ECU, compare its commands")
+    rp.add_argument("log")
+    rp.add_argument("--scenario", default="step", help="the scenario of the recording (for the reference)")
+    rp.add_argument("--observer", default="PABESO", type=str.upper, choices=list(OBSERVERS))
+    rp.add_argument("--controller", default="DBLF-CFBC", type=str.upper, choices=list(CONTROLLERS))
+    rp.add_argument("--params", default="default")
+    rp.add_argument("--backend", default="mil", choices=["mil", "sil"])
+    rp.add_argument("--timing", default="exact", choices=["exact", "worst", "ideal"])
+    rp.add_argument("--json", action="store_true")
+    rp.set_defaults(func=_cmd_replay)
     pp = sub.add_parser("paper", help="reproduce Tables 2-4 and Figures 3-13 with a report")
     pp.add_argument("--out", required=True)
     pp.add_argument("--params", default="default", help="printed | default | a TOML file")
@@ -98,7 +171,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         rc: int = args.func(args)
-    except (ConfigError, ScenarioError) as exc:
+    except (ConfigError, ScenarioError, BusUnavailableError, FileNotFoundError) as exc:
         print(f"aseha: error: {exc}", file=sys.stderr)
         return 2
     return rc

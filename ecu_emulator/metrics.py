@@ -77,7 +77,14 @@ class Trace:
 
 
 def _rms(a: np.ndarray) -> float:
+    """RMS over the finite samples (samples before the ECU's first output are NaN on the bus)."""
+    a = a[np.isfinite(a)]
     return float(np.sqrt(np.mean(a * a))) if a.size else math.nan
+
+
+def _max_abs(a: np.ndarray) -> float:
+    a = a[np.isfinite(a)]
+    return float(np.max(np.abs(a))) if a.size else math.nan
 
 
 def band_fraction(sig: np.ndarray, T: float, lo: float, hi: float) -> float:
@@ -112,14 +119,14 @@ def step_metrics(tr: Trace, T: float, window: tuple[float, float, float]) -> dic
         last_bad = int(np.nonzero(bad)[0][-1])
         ct = float(tw[last_bad + 1] - t_on)
     os = max(0.0, float(np.max(resp / D)) - 1.0) * 100.0
-    return {"pe_m": float(np.max(np.abs(e1[inw]))), "ct_s": ct, "os_pct": os}
+    return {"pe_m": _max_abs(e1[inw]), "ct_s": ct, "os_pct": os}
 
 
 def compute(tr: Trace, T: float, step_window: tuple[float, float, float] | None = None) -> dict[str, float]:
     xi1 = tr.xi1
     e1 = tr.x - tr.z1
     e4 = tr.d_ext - tr.z4
-    finite_k = np.isfinite(tr.k)
+    finite_k = np.isfinite(tr.k)  # NaN before the first ECU output, inf without a barrier
     margin = tr.k - np.abs(xi1)
     m: dict[str, float] = {
         "rmse_xi1_m": _rms(xi1),
@@ -132,10 +139,10 @@ def compute(tr: Trace, T: float, step_window: tuple[float, float, float] | None 
         "iae_u": float(np.sum(np.abs(tr.u)) * T),
         "iae_u_samples": float(np.sum(np.abs(tr.u))),
         "rmse_e1_m": _rms(e1),
-        "max_e1_m": float(np.max(np.abs(e1))),
+        "max_e1_m": _max_abs(e1),
         "rmse_e4": _rms(e4),
-        "max_e4": float(np.max(np.abs(e4))),
-        "iae_e4": float(np.sum(np.abs(e4)) * T),
+        "max_e4": _max_abs(e4),
+        "iae_e4": float(np.nansum(np.abs(e4)) * T),
         "hf_frac": band_fraction(xi1, T, 130.0, 180.0),
         "barrier_clamps": int(np.sum(tr.clamped)),
     }

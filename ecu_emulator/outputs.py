@@ -31,8 +31,10 @@ def summary(r: RunResult) -> dict[str, Any]:
             "observer": r.observer,
             "controller": r.controller,
             "params": r.params,
+            "backend": r.backend,
             "diverged": r.diverged,
             **r.metrics,
+            **r.extra,
         }
     )
     return out

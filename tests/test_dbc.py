@@ -278,7 +278,7 @@ def test_frame_bits_against_crccheck_and_real_stuffing(frame_id: int, data: byte
     padded = [0] * (-len(head) % 8) + head
     as_bytes = bytes(int("".join(map(str, padded[i : i + 8])), 2) for i in range(0, len(padded), 8))
     crc = crccheck.crc.Crc15Can.calc(as_bytes)
-    assert codec._crc15(head) == crc
+    assert codec._crc15(int("".join(map(str, head)), 2), len(head)) == crc
     stuffed = _stuffed_reference(head + [(crc >> (14 - i)) & 1 for i in range(15)])
     assert all(len(set(stuffed[i : i + 6])) == 2 for i in range(len(stuffed) - 5))
     assert frame_bits(frame_id, data) == len(stuffed) + 13

@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import enum
 import math
+import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -596,14 +597,46 @@ def frame_bits_worst_case(dlc: int, *, extended: bool = False) -> int:
     return g + 8 * dlc + (h + 8 * dlc - 1) // 4
 
 
-def _crc15(bits: list[int]) -> int:
+def _crc15_table() -> tuple[int, ...]:
+    tab = []
+    for byte in range(256):
+        crc = byte << 7
+        for _ in range(8):
+            crc = ((crc << 1) ^ 0x4599) if crc & 0x4000 else (crc << 1)
+            crc &= 0x7FFF
+        tab.append(crc)
+    return tuple(tab)
+
+
+_CRC15 = _crc15_table()
+
+
+def _crc15(value: int, nbits: int) -> int:
+    """CAN's CRC-15 (polynomial 0x4599, init 0) of the ``nbits`` low bits of ``value``, MSB first.
+    Leading zero bits do not change a zero-initialised CRC, so the message is left-padded to whole
+    bytes and processed a byte at a time."""
+    nbytes = (nbits + 7) // 8
     crc = 0
-    for b in bits:
-        nxt = b ^ ((crc >> 14) & 1)
-        crc = (crc << 1) & 0x7FFF
-        if nxt:
-            crc ^= 0x4599
+    for byte in value.to_bytes(nbytes, "big"):
+        crc = ((crc << 8) & 0x7FFF) ^ _CRC15[((crc >> 7) ^ byte) & 0xFF]
     return crc
+
+
+_RUNS = re.compile(r"0+|1+")
+
+
+def _stuff_bits(bitstr: str) -> int:
+    """Stuff bits a CAN transmitter inserts into ``bitstr`` ('0'/'1', SOF to CRC end): after five
+    equal bits one complementary bit, which itself starts the next run. Per run of equal bits with
+    effective length E (its length, plus 1 when the previous run ended with a stuff bit, which has
+    this run's value): floor(E / 5) stuff bits, and one carried on when E is a multiple of 5."""
+    count = carry = 0
+    for run in _RUNS.findall(bitstr):
+        e = len(run) + carry
+        k = e // 5
+        count += k
+        carry = 1 if k and e % 5 == 0 else 0
+    return count
 
 
 def frame_bits(frame_id: int, data: bytes | bytearray) -> int:
@@ -611,18 +644,14 @@ def frame_bits(frame_id: int, data: bytes | bytearray) -> int:
     (CRC-15 computed) and the 3-bit interframe space: ``47 + 8 n + stuff``."""
     if not 0 <= frame_id <= 0x7FF or len(data) > 8:
         raise CodecError("frame_bits: standard 11-bit id and at most 8 data bytes")
-    bits = [0] + [(frame_id >> (10 - i)) & 1 for i in range(11)] + [0, 0, 0]  # SOF, id, RTR, IDE, r0
-    bits += [(len(data) >> (3 - i)) & 1 for i in range(4)]
-    bits += [(byte >> (7 - i)) & 1 for byte in data for i in range(8)]
-    crc = _crc15(bits)
-    bits += [(crc >> (14 - i)) & 1 for i in range(15)]
-    stuff, run, prev = 0, 0, -1
-    for b in bits:
-        run = run + 1 if b == prev else 1
-        prev = b
-        if run == 5:
-            stuff, prev, run = stuff + 1, 1 - b, 1
-    return len(bits) + stuff + 13  # + CRC delimiter, ACK slot + delimiter, EOF (7), IFS (3)
+    n = len(data)
+    # SOF(0), 11-bit id, RTR(0), IDE(0), r0(0), 4-bit DLC, data
+    head = (frame_id << 7) | n
+    value = (head << (8 * n)) | int.from_bytes(bytes(data), "big") if n else head
+    nbits = 19 + 8 * n
+    crc = _crc15(value, nbits)
+    bitstr = format(value, f"0{nbits}b") + format(crc, "015b")
+    return nbits + 15 + _stuff_bits(bitstr) + 13  # + CRC delimiter, ACK slot + delimiter, EOF (7), IFS (3)
 
 
 def frame_time_us(frame_id: int, data: bytes | bytearray, bitrate: int = BITRATE) -> float:

@@ -1,0 +1,212 @@
+"""The closed loop over a CAN bus in deterministic virtual time.
+
+Plant node and ECU node exchange every sensor value and every command as DBC frames through
+python-can Bus objects (``CanMedium``); the scheduler runs in integer microseconds, so the same
+scenario and seed give the same bus log, byte for byte. Timing (what a frame costs between
+sampling and actuation) is ``BusOptions.timing``: ``exact`` (bit-stuffed length at the bitrate,
+the default), ``worst`` (worst-case stuffing) or ``ideal`` (frames arrive at the instant they are
+queued; isolates the DBC's quantization from the bus delay).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ecu_emulator.bench import RunResult, initial_state, reference, true_d_ext
+from ecu_emulator.canbus import codec
+from ecu_emulator.canbus.buslog import log_path, open_writer
+from ecu_emulator.canbus.vtime import CanMedium, Scheduler
+from ecu_emulator.config import ParamSet
+from ecu_emulator.ecu_algorithm import EcuOutput, make_ecu
+from ecu_emulator.ecu_node import EcuNode
+from ecu_emulator.metrics import Trace, compute
+from ecu_emulator.scenario import Scenario
+from plant_sim.can_node import PlantNode
+from plant_sim.params import PlantParams
+from plant_sim.plant import Plant, PlantLimitError
+from plant_sim.sensors import Measurement, Sensors
+from plant_sim.third_order import ThirdOrderModel
+
+
+@dataclass
+class BusOptions:
+    interface: str = "virtual"
+    channel: str = "aseha-bench"
+    bitrate: int = codec.BITRATE
+    timing: str = "exact"  # exact | worst | ideal
+    release: str = "arrival"  # arrival | timer
+    ecu_phase_us: int = 500  # timer release: offset of the ECU task from the sampling instant
+    compute_us: int = 0  # ECU task execution time before its frames are queued
+    plant_phase_us: int = 0
+    latency_us: dict[str, int] = field(default_factory=dict)  # message name -> extra delivery delay
+    status_every: int = 10
+    log_dir: Path | None = None
+    log_format: str = "log"
+
+
+def run_over_bus(
+    sc: Scenario,
+    ps: ParamSet,
+    observer: str = "PABESO",
+    controller: str = "DBLF-CFBC",
+    backend: str = "mil",
+    opts: BusOptions | None = None,
+    progress: Callable[[float], None] | None = None,
+) -> RunResult:
+    o = opts or BusOptions()
+    T_us = round(ps.ecu.T * 1e6)
+    n = round(sc.duration / ps.ecu.T)
+    sched = Scheduler()
+    medium = CanMedium(
+        sched,
+        o.interface,
+        o.channel,
+        o.bitrate,
+        "worst" if o.timing == "worst" else "exact",
+        recv_timeout_s=0.0 if o.interface == "virtual" else 1.0,
+    )
+    if o.timing == "ideal":
+        medium.bitrate = 10**15  # a frame takes 0 us (integer floor); load is computed separately
+    plant = Plant(sc.plant, sc.build_disturbances())
+    s0 = initial_state(sc)
+    plant.set_state(s0)
+    model = ThirdOrderModel(PlantParams())
+    # One row per sensor sample: the plant's true state at the sampling instant, completed with the
+    # ECU's output computed from that very sample when it arrives (NaN if the frame never did).
+    rows: list[list[float]] = []
+    row_of_sample: dict[int, int] = {}
+    nan4 = [math.nan] * 4
+
+    def on_sample(t_us: int, m: Measurement, u: float) -> None:
+        t = t_us * 1e-6
+        s = plant.s
+        rate = plant.rhs(t, s, u)
+        acc, d_ext = true_d_ext(plant, model, t, s, u, rate)
+        r = reference(sc, t)
+        row_of_sample[t_us] = len(rows)
+        rows.append(
+            [
+                t,
+                s[0],
+                s[1],
+                acc,
+                s[2],
+                s[3],
+                r.x,
+                s[0] - r.x,
+                math.nan,
+                u,
+                *nan4,
+                math.nan,
+                math.nan,
+                math.nan,
+                d_ext,
+                0.0,
+            ]
+        )
+        if progress is not None and len(rows) % 200 == 0:
+            progress(len(rows) / n)
+
+    def on_output(t_us: int, out: EcuOutput, sample_us: int) -> None:
+        i = row_of_sample.pop(sample_us, None)
+        if i is None:
+            return
+        row = rows[i]
+        row[8] = out.k
+        row[10:14] = out.z
+        row[14], row[15], row[16], row[18] = out.w, out.w_d, out.P_L, float(out.clamped)
+
+    pnode = PlantNode(
+        sched,
+        medium,
+        plant,
+        Sensors(sc.sensors, seed=sc.seed),
+        u0=s0[4],
+        period_us=T_us,
+        phase_us=o.plant_phase_us,
+        max_step_s=ps.ecu.T / sc.plant_substeps,
+        on_sample=on_sample,
+    )
+    algo = make_ecu(backend, ps, observer, controller)
+    enode = EcuNode(
+        sched,
+        medium,
+        algo,
+        lambda t: reference(sc, t),
+        o.release,
+        T_us,
+        o.plant_phase_us + o.ecu_phase_us,
+        o.compute_us,
+        o.status_every,
+        on_output=on_output,
+    )
+    for name, lat in o.latency_us.items():
+        fid = codec.message(name).frame_id
+        for node in (pnode_name := "PLANT", "ECU"):
+            medium.set_latency(node, fid, lat)
+        del pnode_name
+    writer = None
+    lpath: Path | None = None
+    if o.log_dir is not None:
+        o.log_dir.mkdir(parents=True, exist_ok=True)
+        lpath = log_path(o.log_dir, o.log_format)
+        writer = open_writer(lpath, o.log_format)
+        medium.listeners.append(writer)
+    diverged: str | None = None
+    wall0 = time.perf_counter()
+    t_end = o.plant_phase_us + (n - 1) * T_us
+    try:
+        step = 100 * T_us
+        t = 0
+        while t < t_end:
+            t = min(t + step, t_end)
+            sched.run_until(t)
+            if not math.isfinite(sum(plant.s)):
+                diverged = f"non-finite plant state at t = {t * 1e-6:.4f} s"
+                break
+    except PlantLimitError as exc:
+        diverged = str(exc)
+    finally:
+        wall = time.perf_counter() - wall0
+        medium.shutdown()
+        if writer is not None:
+            writer.stop()
+    mat = np.asarray(rows, dtype=float).reshape(-1, len(Trace.COLUMNS))
+    tr = Trace(**{c: mat[:, i].copy() for i, c in enumerate(Trace.COLUMNS)})
+    m = compute(tr, ps.ecu.T, sc.step_window())
+    sim = len(tr.t) * ps.ecu.T
+    m.update({"sim_s": sim, "wall_s": wall, "rtf": sim / wall if wall > 0 else math.inf})
+    pc, ec = pnode.counts, enode.counts
+    frames = {
+        "plant_tx": pc["plant_tx"],
+        "ecu_rx": ec["ecu_rx"],
+        "ecu_tx": ec["ecu_tx"],
+        "plant_rx": pc["plant_rx"],
+        "rejected": pc["rejected"] + ec["rejected"],
+        "lost": pc["lost"] + ec["lost"],
+    }
+    extra: dict[str, Any] = {
+        "bus": o.interface,
+        "timing": o.timing,
+        "frames": frames,
+        "ecu_rx_faults": {k: v for k, v in ec.items() if k.startswith("rx_")},
+        "bus_load_pct": 100.0 * medium.stats.busy_us / (sim * 1e6)
+        if o.timing != "ideal"
+        else _load_at(medium, o.bitrate, sim),
+        "log": str(lpath) if lpath else None,
+    }
+    if progress is not None:
+        progress(1.0)
+    return RunResult(sc.name, algo.observer, algo.controller, ps.name, tr, m, diverged, backend, extra)
+
+
+def _load_at(medium: CanMedium, bitrate: int, sim_s: float) -> float:
+    # busy_us was accumulated at the huge "ideal" bitrate: rescale to the real one
+    return 100.0 * medium.stats.busy_us * (medium.bitrate / bitrate) / (sim_s * 1e6)

@@ -1,0 +1,192 @@
+"""Deterministic virtual time (integer microseconds) and one CAN bus medium in it.
+
+``Scheduler`` is a heap of timed callbacks; ties are broken by priority, then insertion order, so a
+run is a pure function of its inputs. ``CanMedium`` models one classic-CAN bus: frames wait in a
+transmit queue, the lowest identifier wins arbitration when the bus is idle, a frame occupies the
+bus for its exact bit length at the bitrate (real stuff bits, ``codec.frame_bits``), and at the
+end of transmission it really passes through python-can: sent on the sender's ``can.BusABC`` and
+read back on every other node's ``can.BusABC`` (``virtual`` interface by default). Each received
+frame then waits in a per-stream delivery queue for its extra latency (0 by default) before the
+receiving node sees it.
+"""
+
+from __future__ import annotations
+
+import functools
+import heapq
+import itertools
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import can
+
+from ecu_emulator.canbus.codec import frame_bits, frame_bits_worst_case
+
+Action = Callable[[int], None]
+
+# Event priorities at equal time: deliveries and bus events before periodic tasks.
+PRIO_BUS = 0
+PRIO_DELIVER = 1
+PRIO_TASK = 2
+
+
+class Scheduler:
+    def __init__(self) -> None:
+        self._heap: list[tuple[int, int, int, Action]] = []
+        self._seq = itertools.count()
+        self.now_us = 0
+
+    def at(self, t_us: int, action: Action, prio: int = PRIO_TASK) -> None:
+        if t_us < self.now_us:
+            raise ValueError(f"event in the past: {t_us} < {self.now_us} us")
+        heapq.heappush(self._heap, (t_us, prio, next(self._seq), action))
+
+    def run_until(self, t_end_us: int) -> None:
+        h = self._heap
+        while h and h[0][0] <= t_end_us:
+            t, _, _, action = heapq.heappop(h)
+            self.now_us = t
+            action(t)
+        self.now_us = t_end_us
+
+
+@dataclass
+class Frame:
+    """A frame queued for the bus (what a CAN controller's mailbox holds)."""
+
+    arbitration_id: int
+    data: bytes
+    sender: str
+    queued_us: int
+
+
+@dataclass
+class BusStats:
+    busy_us: float = 0.0
+    frames: int = 0
+    per_id: dict[int, int] = field(default_factory=dict)
+
+
+class BusUnavailableError(RuntimeError):
+    """The python-can interface/channel could not be opened; the message says how to fix it."""
+
+
+def open_bus(interface: str, channel: str) -> can.BusABC:
+    try:
+        if interface == "virtual":
+            return can.Bus(interface="virtual", channel=channel, receive_own_messages=False, preserve_timestamps=True)
+        return can.Bus(interface=interface, channel=channel)
+    except (OSError, can.CanError, ValueError, ImportError) as exc:
+        hint = ""
+        if interface == "socketcan":
+            hint = (
+                f" -- create it with: sudo modprobe vcan && sudo ip link add dev {channel} type vcan && "
+                f"sudo ip link set up {channel} (this machine's kernel may lack CAN: see DESIGN.md s. 4)"
+            )
+        elif interface == "remote":
+            hint = (
+                " -- start a server: python -m can_remote -H 127.0.0.1 -p PORT -i virtual -c bench "
+                "(pip install python-can-remote), then --channel 127.0.0.1:PORT"
+            )
+        raise BusUnavailableError(f"cannot open CAN bus {interface}:{channel}: {exc}{hint}") from exc
+
+
+def _deliver(handler: Callable[[int, can.Message, int], None], msg: can.Message, sof_us: int, t_us: int) -> None:
+    handler(t_us, msg, sof_us)
+
+
+class CanMedium:
+    def __init__(
+        self,
+        sched: Scheduler,
+        interface: str = "virtual",
+        channel: str = "aseha",
+        bitrate: int = 500_000,
+        timing: str = "exact",
+        recv_timeout_s: float = 0.0,
+    ) -> None:
+        if timing not in ("exact", "worst"):
+            raise ValueError(f"timing must be 'exact' or 'worst', got {timing!r}")
+        self.sched = sched
+        self.interface = interface
+        self.channel = channel
+        self.bitrate = bitrate
+        self.timing = timing
+        self.recv_timeout_s = recv_timeout_s
+        self.ports: dict[str, can.BusABC] = {}
+        self.handlers: dict[str, Callable[[int, can.Message, int], None]] = {}
+        self.latency_us: dict[tuple[str, int], int] = {}  # (receiver, id) -> extra delay
+        self.listeners: list[can.Listener] = []
+        self._pending: list[tuple[int, int, Frame]] = []  # (id, seq, frame): arbitration order
+        self._seq = itertools.count()
+        self._busy_until = 0
+        self._transmitting = False
+        self.stats = BusStats()
+
+    def attach(self, node: str, on_frame: Callable[[int, can.Message, int], None]) -> None:
+        """``on_frame(t_us, msg, sof_us)``: delivery time, the frame, its start-of-frame time."""
+        self.ports[node] = open_bus(self.interface, self.channel)
+        self.handlers[node] = on_frame
+
+    def set_latency(self, receiver: str, arbitration_id: int, latency_us: int) -> None:
+        if latency_us < 0:
+            raise ValueError("latency must be >= 0 us")
+        self.latency_us[(receiver, arbitration_id)] = latency_us
+
+    def transmit(self, sender: str, arbitration_id: int, data: bytes) -> None:
+        """Queue a frame in ``sender``'s controller at the current virtual time."""
+        f = Frame(arbitration_id, bytes(data), sender, self.sched.now_us)
+        heapq.heappush(self._pending, (arbitration_id, next(self._seq), f))
+        if not self._transmitting:
+            self._start(self.sched.now_us)
+
+    def _bits(self, f: Frame) -> int:
+        if self.timing == "worst":
+            return frame_bits_worst_case(len(f.data))
+        return frame_bits(f.arbitration_id, f.data)
+
+    def _start(self, t_us: int) -> None:
+        if not self._pending:
+            self._transmitting = False
+            return
+        t0 = max(t_us, self._busy_until)
+        if t0 > t_us:  # bus busy: arbitrate when it frees
+            self._transmitting = True
+            self.sched.at(t0, self._start, PRIO_BUS)
+            return
+        _, _, f = heapq.heappop(self._pending)
+        bits = self._bits(f)
+        dur = bits * 1_000_000 // self.bitrate  # integer us, floor
+        self._busy_until = t0 + dur
+        self._transmitting = True
+        self.stats.busy_us += bits * 1e6 / self.bitrate
+        self.sched.at(t0 + dur, functools.partial(self._finish, f=f, sof_us=t0), PRIO_BUS)
+
+    def _finish(self, t_us: int, f: Frame, sof_us: int) -> None:
+        msg = can.Message(
+            timestamp=t_us * 1e-6,
+            arbitration_id=f.arbitration_id,
+            data=f.data,
+            is_extended_id=False,
+            channel=self.channel,
+        )
+        self.ports[f.sender].send(msg)
+        self.stats.frames += 1
+        self.stats.per_id[f.arbitration_id] = self.stats.per_id.get(f.arbitration_id, 0) + 1
+        for lst in self.listeners:
+            lst.on_message_received(msg)
+        for node, port in self.ports.items():
+            if node == f.sender:
+                continue
+            got = port.recv(timeout=self.recv_timeout_s)
+            if got is None:
+                continue
+            lat = self.latency_us.get((node, got.arbitration_id), 0)
+            handler = self.handlers[node]
+            self.sched.at(t_us + lat, functools.partial(_deliver, handler, got, sof_us), PRIO_DELIVER)
+        self._start(t_us)
+
+    def shutdown(self) -> None:
+        for port in self.ports.values():
+            port.shutdown()
+        self.ports.clear()
