@@ -24,10 +24,12 @@ from ecu_emulator.canbus.codec import frame_bits, frame_bits_worst_case
 
 Action = Callable[[int], None]
 
-# Event priorities at equal time: deliveries and bus events before periodic tasks.
+# Event priorities at equal time: end of transmission, deliveries, tasks, then arbitration (so that
+# every frame queued at an instant competes for the bus at that instant).
 PRIO_BUS = 0
 PRIO_DELIVER = 1
 PRIO_TASK = 2
+PRIO_ARB = 3
 
 
 class Scheduler:
@@ -119,8 +121,7 @@ class CanMedium:
         self.listeners: list[can.Listener] = []
         self._pending: list[tuple[int, int, Frame]] = []  # (id, seq, frame): arbitration order
         self._seq = itertools.count()
-        self._busy_until = 0
-        self._transmitting = False
+        self._busy = False  # a frame is on the wire or an arbitration is scheduled
         self.stats = BusStats()
 
     def attach(self, node: str, on_frame: Callable[[int, can.Message, int], None]) -> None:
@@ -137,30 +138,25 @@ class CanMedium:
         """Queue a frame in ``sender``'s controller at the current virtual time."""
         f = Frame(arbitration_id, bytes(data), sender, self.sched.now_us)
         heapq.heappush(self._pending, (arbitration_id, next(self._seq), f))
-        if not self._transmitting:
-            self._start(self.sched.now_us)
+        if not self._busy:
+            self._busy = True
+            self.sched.at(self.sched.now_us, self._arbitrate, PRIO_ARB)
 
     def _bits(self, f: Frame) -> int:
         if self.timing == "worst":
             return frame_bits_worst_case(len(f.data))
         return frame_bits(f.arbitration_id, f.data)
 
-    def _start(self, t_us: int) -> None:
+    def _arbitrate(self, t_us: int) -> None:
+        """The bus is idle: the pending frame with the lowest identifier wins and is transmitted."""
         if not self._pending:
-            self._transmitting = False
-            return
-        t0 = max(t_us, self._busy_until)
-        if t0 > t_us:  # bus busy: arbitrate when it frees
-            self._transmitting = True
-            self.sched.at(t0, self._start, PRIO_BUS)
+            self._busy = False
             return
         _, _, f = heapq.heappop(self._pending)
         bits = self._bits(f)
         dur = bits * 1_000_000 // self.bitrate  # integer us, floor
-        self._busy_until = t0 + dur
-        self._transmitting = True
         self.stats.busy_us += bits * 1e6 / self.bitrate
-        self.sched.at(t0 + dur, functools.partial(self._finish, f=f, sof_us=t0), PRIO_BUS)
+        self.sched.at(t_us + dur, functools.partial(self._finish, f=f, sof_us=t_us), PRIO_BUS)
 
     def _finish(self, t_us: int, f: Frame, sof_us: int) -> None:
         msg = can.Message(
@@ -184,7 +180,7 @@ class CanMedium:
             lat = self.latency_us.get((node, got.arbitration_id), 0)
             handler = self.handlers[node]
             self.sched.at(t_us + lat, functools.partial(_deliver, handler, got, sof_us), PRIO_DELIVER)
-        self._start(t_us)
+        self.sched.at(t_us, self._arbitrate, PRIO_ARB)
 
     def shutdown(self) -> None:
         for port in self.ports.values():
