@@ -1,0 +1,217 @@
+/*
+ * ecu_can.h - the ECU's CAN handling: PlantSensors reception (E2E check, plausibility,
+ * mailbox, staleness, fault counters) and ValveCommand / EcuStatus1 / EcuStatus2 packing.
+ *
+ * Schema: dbc/aseha.dbc (layouts and resolutions: dbc/README.md). Pack/unpack of the frames is
+ * the generated code of firmware/generated/aseha.{c,h}; the E2E parameters (Data ID lists, max
+ * delta counter) are those of firmware/generated/aseha_e2e.h (single source, nothing repeated
+ * here); E2E Profile 2 itself is firmware/src/e2e_p02.{h,c}.
+ *
+ * All values are the DBC's RAW integers; physical = raw * q:
+ *   PlantSensors (0x110, PLANT -> ECU, 1 kHz)
+ *     x_L   int20   q = 0.2 um = 2e-7 m     raw -524288 .. 524287   (+-0.1048576 m)
+ *     P_p   uint16  q = 400 Pa (absolute)   raw 0 .. 65535          (0 .. 26.214 MPa)
+ *     P_r   uint16  q = 400 Pa (absolute)   raw 0 .. 65535          (0 .. 26.214 MPa)
+ *   ValveCommand (0x100, ECU -> PLANT, 1 kHz)
+ *     u     int32   q = 1 nA = 1e-9 A       raw INT32_MIN .. INT32_MAX (+-2.147 A)
+ *     mode  uint2   0 INIT, 1 RUN, 2 DEGRADED, 3 FAULT
+ *     SensorCounter uint4: alive counter of the PlantSensors frame the command was computed
+ *           from (0 before the first one)
+ *   EcuStatus1 (0x300, 100 Hz)
+ *     mode  uint2   as above
+ *     xi1   int24   q = 20 nm = 2e-8 m      raw -8388608 .. 8388607  (+-0.16777 m)
+ *     z4    int20   q = 0.004 m/s^3         raw -524288 .. 524287    (+-2097.15 m/s^3)
+ *   EcuStatus2 (0x301, 100 Hz)
+ *     w_opt uint12  q = 1/16 rad/s          raw 0 .. 4095            (0 .. 255.94 rad/s)
+ *     k     uint20  q = 0.2 um = 2e-7 m     raw 0 .. 1048575         (0 .. 0.2097 m)
+ *     rx_crc_errors, rx_counter_errors, rx_dlc_errors, rx_stale, rx_range: uint4, counts
+ *           saturating at 15 (from the uint16 counters below, themselves saturating at 65535)
+ * Time: now_us / rx_time_us are a free-running uint32 count of microseconds that wraps
+ * (every 2^32 us = 71.6 min); differences are taken modulo 2^32 (see ecu_can_sensors()).
+ *
+ * Reception (ecu_can_rx), in this order; the first failing check decides the status:
+ *   1. id != 0x110 (any other id, including the ECU's own frames)   -> ECU_CAN_UNKNOWN_ID
+ *   2. dlc != 8 (or data == NULL)                                    -> ECU_CAN_WRONG_DLC
+ *   3. E2E Profile 2 check (e2e_p02_check, state in ecu->rx_e2e):
+ *        CRC wrong                                -> ECU_CAN_CRC_ERROR       (E2E state unchanged)
+ *        counter delta 0                          -> ECU_CAN_REPEATED        (E2E state unchanged)
+ *        counter delta > E2EMaxDeltaCounter (3)   -> ECU_CAN_WRONG_SEQUENCE  (E2E re-synchronises
+ *                                                    on the received counter, as E2EReceiver)
+ *        first CRC-valid frame, delta 1..3        -> passed on (E2E state advanced)
+ *   4. plausibility of the raw values (configurable, defaults in ECU_CAN_CONFIG_DEFAULT):
+ *        |x_L raw| > x_l_abs_max_raw (500000 = 0.1 m, the stroke limit), or
+ *        P_p raw or P_r raw outside [p_min_raw, p_max_raw] (default 0 .. 65534: the value
+ *        65535 = 26.214 MPa is the sensor's clipping value, the true pressure is unknown)
+ *                                                 -> ECU_CAN_RANGE  (the E2E state stays advanced:
+ *                                                    the frame was received in sequence, only its
+ *                                                    content is refused)
+ *   5. otherwise                                  -> ECU_CAN_ACCEPTED: the mailbox takes x_L,
+ *                                                    P_p, P_r, the counter and rx_time_us = now_us
+ * Every rejection increments its own saturating counter and is never applied: the mailbox keeps
+ * the previous accepted sample (the only other effect is the E2E state of WRONG_SEQUENCE and
+ * RANGE noted above). UNKNOWN_ID is counted (cnt.unknown_id) but not exported.
+ *
+ * Periodic task, once per release (control period); no ecu_can_rx() call between the first two:
+ *     ecu_can_note_release(&ecu, now_us);          counts rx_stale, latches SensorCounter
+ *     ecu_can_sensors(&ecu, now_us, &sensors);     the sample to compute with
+ *     ... compute u ...
+ *     ecu_can_pack_valve_command(&ecu, u_nA, mode, frame);   SensorCounter = the latched one
+ * Frames received while the task computes may update the mailbox; the ValveCommand still names
+ * the sample of its release.
+ *
+ * C99, fixed-width integers only, no heap, no floating point (the generated *_is_in_phys_range
+ * functions are never called), reentrant: all state is in the caller-owned ecu_can_t.
+ */
+#ifndef ECU_CAN_H
+#define ECU_CAN_H
+
+#include <stdint.h>
+
+#include "e2e_p02.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+/* Raw ranges of the DBC signals (= the DBC [min|max] divided by the scale; the C test checks
+ * them against the generated aseha_*_is_in_range() functions, the pytest against cantools). */
+#define ECU_CAN_X_L_ABS_RAW_LIMIT ((int32_t)524288) /* largest |x_L raw| (of -524288; max 524287) */
+#define ECU_CAN_MODE_RAW_MAX ((uint8_t)3u)
+#define ECU_CAN_XI1_RAW_MIN ((int32_t)-8388608)
+#define ECU_CAN_XI1_RAW_MAX ((int32_t)8388607)
+#define ECU_CAN_Z4_RAW_MIN ((int32_t)-524288)
+#define ECU_CAN_Z4_RAW_MAX ((int32_t)524287)
+#define ECU_CAN_W_OPT_RAW_MAX ((int32_t)4095)
+#define ECU_CAN_K_RAW_MAX ((int32_t)1048575)
+#define ECU_CAN_FAULT_COUNT_MAX ((uint8_t)15u) /* uint4 fault counters of EcuStatus2 */
+
+/* Defaults of ecu_can_config_t. */
+#define ECU_CAN_STALE_TIMEOUT_US_DEFAULT ((uint32_t)3000u) /* 3 periods of PlantSensors (1 ms) */
+#define ECU_CAN_X_L_ABS_MAX_RAW_DEFAULT ((int32_t)500000) /* 0.1 m / 0.2 um: the stroke limit */
+#define ECU_CAN_P_MIN_RAW_DEFAULT ((uint16_t)0u)     /* 0 Pa (absolute; the tank is at 0 Pa) */
+#define ECU_CAN_P_MAX_RAW_DEFAULT ((uint16_t)65534u) /* 26.2136 MPa; 65535 = sensor clipped */
+
+typedef struct {
+    uint32_t stale_timeout_us; /* sample is stale when its age is > this, us (default 3000) */
+    int32_t x_l_abs_max_raw;   /* accepted |x_L| raw, 0.2 um LSB, 0..524288 (default 500000) */
+    uint16_t p_min_raw;        /* accepted P_p, P_r raw range, 400 Pa LSB, p_min <= p_max */
+    uint16_t p_max_raw;        /* (default 0 .. 65534) */
+} ecu_can_config_t;
+
+#define ECU_CAN_CONFIG_DEFAULT                                                          \
+    { ECU_CAN_STALE_TIMEOUT_US_DEFAULT, ECU_CAN_X_L_ABS_MAX_RAW_DEFAULT,                \
+      ECU_CAN_P_MIN_RAW_DEFAULT, ECU_CAN_P_MAX_RAW_DEFAULT }
+
+typedef enum {
+    ECU_CAN_ACCEPTED = 0,       /* applied to the mailbox */
+    ECU_CAN_UNKNOWN_ID = 1,     /* not a frame this ECU receives (only PlantSensors 0x110 is) */
+    ECU_CAN_WRONG_DLC = 2,      /* PlantSensors with a data length other than 8 */
+    ECU_CAN_CRC_ERROR = 3,      /* E2E CRC mismatch */
+    ECU_CAN_REPEATED = 4,       /* alive counter not advanced (frozen sender / duplicate) */
+    ECU_CAN_WRONG_SEQUENCE = 5, /* alive counter jumped by more than E2EMaxDeltaCounter */
+    ECU_CAN_RANGE = 6           /* E2E-valid, but a raw value is implausible (see above) */
+} ecu_can_rx_status_t;
+
+/* Per-reason counters since init/reset, each saturating at 65535. */
+typedef struct {
+    uint16_t unknown_id;     /* frames with an id other than 0x110 (not exported) */
+    uint16_t wrong_dlc;      /* -> EcuStatus2.rx_dlc_errors */
+    uint16_t crc_error;      /* -> EcuStatus2.rx_crc_errors */
+    uint16_t repeated;       /* repeated + wrong_sequence -> EcuStatus2.rx_counter_errors */
+    uint16_t wrong_sequence;
+    uint16_t range;          /* -> EcuStatus2.rx_range */
+    uint16_t stale;          /* releases that found the sample stale -> EcuStatus2.rx_stale */
+    uint16_t lost;           /* frames lost before accepted ones (sum of delta - 1 of the E2E
+                                OK_SOME_LOST frames, range-refused ones included; not exported) */
+} ecu_can_counters_t;
+
+/* The latest accepted PlantSensors sample. */
+typedef struct {
+    int32_t x_l_raw;     /* x_L, 0.2 um LSB (int20 range) */
+    uint16_t p_p_raw;    /* P_p, 400 Pa LSB, absolute */
+    uint16_t p_r_raw;    /* P_r, 400 Pa LSB, absolute */
+    uint32_t rx_time_us; /* now_us of its ecu_can_rx() call */
+    uint32_t seq;        /* number of samples accepted since init/reset (wraps); 0 = none yet */
+    uint8_t counter;     /* its E2E alive counter, 0..15 */
+    uint8_t lost;        /* frames lost just before it (E2E lost_data, 0..2) */
+    uint8_t valid;       /* 1 once a sample has been accepted */
+} ecu_can_mailbox_t;
+
+/* What the periodic task computes with: the mailbox plus its age. */
+typedef struct {
+    int32_t x_l_raw;     /* 0.2 um LSB */
+    uint16_t p_p_raw;    /* 400 Pa LSB */
+    uint16_t p_r_raw;    /* 400 Pa LSB */
+    uint32_t rx_time_us; /* arrival of the sample, us */
+    uint32_t age_us;     /* now_us - rx_time_us (0 if rx_time_us is ahead of now_us by less
+                            than 2^31 us); UINT32_MAX when there is no sample */
+    uint32_t seq;        /* as ecu_can_mailbox_t.seq: a change means a new sample */
+    uint8_t counter;     /* E2E alive counter of the sample, 0..15 (0 when none) */
+    uint8_t lost;        /* frames lost just before the sample */
+    uint8_t valid;       /* 1 once a sample has been accepted (else the values are 0) */
+    uint8_t stale;       /* 1 when there is no sample, or age_us > stale_timeout_us, or a release
+                            found it stale and no sample was accepted since */
+} ecu_can_sensors_t;
+
+/* Caller-owned state; fields are public for inspection, change them only through the API. */
+typedef struct {
+    ecu_can_config_t cfg;
+    e2e_p02_rx_t rx_e2e;       /* PlantSensors receive-side E2E state */
+    e2e_p02_tx_t tx_valve;     /* alive counters of the transmitted messages */
+    e2e_p02_tx_t tx_status1;
+    e2e_p02_tx_t tx_status2;
+    ecu_can_mailbox_t mailbox;
+    ecu_can_counters_t cnt;
+    uint8_t stale_latched;     /* a release found the sample stale; cleared by the next sample */
+    uint8_t release_counter;   /* sample counter latched by the last ecu_can_note_release() */
+} ecu_can_t;
+
+/* The default configuration (ECU_CAN_CONFIG_DEFAULT). */
+void ecu_can_default_config(ecu_can_config_t *cfg);
+
+/* Store cfg (NULL: the defaults) and reset. Returns 0, or -1 (ecu untouched) when ecu is NULL
+ * or cfg is invalid (x_l_abs_max_raw outside 0..524288, or p_min_raw > p_max_raw). */
+int ecu_can_init(ecu_can_t *ecu, const ecu_can_config_t *cfg);
+
+/* Back to the state after init, keeping the configuration: empty mailbox, counters 0, E2E
+ * receiver waiting for its first frame, transmit counters 0 (the next frame of each message
+ * carries alive counter 1). */
+void ecu_can_reset(ecu_can_t *ecu);
+
+/* Handle one received frame; id is the 11-bit identifier (any flag bits make it unknown), dlc
+ * the data length, data its bytes (read only for id 0x110 with dlc 8; may then not be NULL). */
+ecu_can_rx_status_t ecu_can_rx(ecu_can_t *ecu, uint32_t id, uint8_t dlc, const uint8_t data[8],
+                               uint32_t now_us);
+
+/* The mailbox and its age at now_us. Ages are computed modulo 2^32 us; an age of 2^31 us
+ * (35.8 min) or more cannot be told from a sample ahead of now_us, but the stale flag stays 1
+ * through it as long as ecu_can_note_release() runs periodically. */
+void ecu_can_sensors(const ecu_can_t *ecu, uint32_t now_us, ecu_can_sensors_t *out);
+
+/* Call once per task release: when a sample has been accepted before and it is stale at now_us
+ * (as ecu_can_sensors() says), counts one cnt.stale and latches the staleness until the next
+ * accepted sample. Releases before the first accepted sample (INIT) are not counted. Latches
+ * the sample's counter for ecu_can_pack_valve_command(). */
+void ecu_can_note_release(ecu_can_t *ecu, uint32_t now_us);
+
+/* Pack ValveCommand into out[0..7]: u = u_nA (1 nA LSB, the whole int32 range is the field's),
+ * mode saturated to 0..3, SensorCounter = counter latched by the last ecu_can_note_release()
+ * (0 before the first sample), then E2E protect (alive counter +1, CRC). Returns the DLC (8),
+ * or 0 (nothing written, no counter used) when ecu or out is NULL. */
+uint8_t ecu_can_pack_valve_command(ecu_can_t *ecu, int32_t u_nA, uint8_t mode, uint8_t out[8]);
+
+/* Pack EcuStatus1: mode saturated to 0..3, xi1_raw (20 nm LSB) to -8388608..8388607, z4_raw
+ * (0.004 m/s^3 LSB) to -524288..524287, E2E protect. Returns 8, or 0 for a NULL pointer. */
+uint8_t ecu_can_pack_status1(ecu_can_t *ecu, uint8_t mode, int32_t xi1_raw, int32_t z4_raw,
+                             uint8_t out[8]);
+
+/* Pack EcuStatus2: w_opt_raw (1/16 rad/s LSB) saturated to 0..4095, k_raw (0.2 um LSB) to
+ * 0..1048575, the rx fault counters from ecu->cnt saturated to 0..15 (rx_counter_errors =
+ * repeated + wrong_sequence), E2E protect. Returns 8, or 0 for a NULL pointer. */
+uint8_t ecu_can_pack_status2(ecu_can_t *ecu, int32_t w_opt_raw, int32_t k_raw, uint8_t out[8]);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* ECU_CAN_H */

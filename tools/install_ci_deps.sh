@@ -1,0 +1,49 @@
+#!/usr/bin/env bash
+# Install the Debian packages the firmware targets need (idempotent, non-interactive):
+#   gcc-arm-none-eabi, libnewlib-arm-none-eabi  -> make -C firmware m4 / check-nofloat / size
+#   cppcheck                                    -> make -C firmware misra
+#   gcc, make                                   -> make -C firmware host / test (usually present)
+# Packages already installed are left alone; apt-get runs only when something is missing.
+set -euo pipefail
+
+PACKAGES=(gcc make gcc-arm-none-eabi libnewlib-arm-none-eabi cppcheck)
+
+missing=()
+for pkg in "${PACKAGES[@]}"; do
+    if ! dpkg-query -W -f='${Status}' "$pkg" 2>/dev/null | grep -q "install ok installed"; then
+        missing+=("$pkg")
+    fi
+done
+
+if [ "${#missing[@]}" -eq 0 ]; then
+    echo "install_ci_deps: all present (${PACKAGES[*]})"
+    exit 0
+fi
+
+if ! command -v apt-get >/dev/null 2>&1; then
+    echo "install_ci_deps: apt-get not found; install manually: ${missing[*]}" >&2
+    exit 1
+fi
+
+SUDO=()
+if [ "$(id -u)" -ne 0 ]; then
+    if command -v sudo >/dev/null 2>&1; then
+        SUDO=(sudo -n)
+    else
+        echo "install_ci_deps: not root and no sudo; install manually: ${missing[*]}" >&2
+        exit 1
+    fi
+fi
+
+export DEBIAN_FRONTEND=noninteractive
+echo "install_ci_deps: installing ${missing[*]}"
+# Try without refreshing the package lists first; refresh once if that fails.
+if ! "${SUDO[@]}" apt-get install -y -q --no-install-recommends "${missing[@]}"; then
+    "${SUDO[@]}" apt-get update -q
+    "${SUDO[@]}" apt-get install -y -q --no-install-recommends "${missing[@]}"
+fi
+
+for tool in arm-none-eabi-gcc arm-none-eabi-nm arm-none-eabi-size cppcheck make; do
+    command -v "$tool" >/dev/null 2>&1 || { echo "install_ci_deps: $tool still missing" >&2; exit 1; }
+done
+echo "install_ci_deps: done"
