@@ -25,6 +25,7 @@ from ecu_emulator.canbus.buslog import log_path, open_writer
 from ecu_emulator.canbus.vtime import CanMedium, Scheduler
 from ecu_emulator.config import ParamSet
 from ecu_emulator.ecu_algorithm import EcuOutput, make_ecu
+from ecu_emulator.ecu_can_layer import make_can_layer
 from ecu_emulator.ecu_node import EcuNode
 from ecu_emulator.metrics import Trace, compute
 from ecu_emulator.scenario import Scenario
@@ -135,6 +136,7 @@ def run_over_bus(
         on_sample=on_sample,
     )
     algo = make_ecu(backend, ps, observer, controller)
+    can_layer = make_can_layer(backend)
     enode = EcuNode(
         sched,
         medium,
@@ -146,12 +148,12 @@ def run_over_bus(
         o.compute_us,
         o.status_every,
         on_output=on_output,
+        can_layer=can_layer,
     )
     for name, lat in o.latency_us.items():
         fid = codec.message(name).frame_id
-        for node in (pnode_name := "PLANT", "ECU"):
+        for node in ("PLANT", "ECU"):
             medium.set_latency(node, fid, lat)
-        del pnode_name
     writer = None
     lpath: Path | None = None
     if o.log_dir is not None:

@@ -32,7 +32,10 @@ class Sample:
 
 
 class CanLayer(Protocol):
-    counts: Counter[str]
+    @property
+    def counts(self) -> Counter[str]:
+        """Receive-side counters: rx_* faults, rejected, lost."""
+        ...
 
     def rx(self, t_us: int, frame_id: int, data: bytes) -> Sample | None:
         """Check one received frame; the new sample if it was accepted, else None (counted)."""
@@ -113,3 +116,13 @@ class PyCanLayer:
         s1 = self.tx[codec.ECU_STATUS1].encode({"mode": mode, "xi1": xi1, "z4": z4}, saturate=True)
         s2 = self.tx[codec.ECU_STATUS2].encode({"w_opt": w, "k": min(k, 0.2097), **faults}, saturate=True)
         return s1, s2
+
+
+def make_can_layer(backend: str, stale_us: int = 3000) -> CanLayer:
+    """The firmware's C layer for SIL, the Python reference for MIL."""
+    if backend.lower() == "sil":
+        from ecu_emulator.sil_can import CCanLayer
+
+        layer: CanLayer = CCanLayer(stale_us)
+        return layer
+    return PyCanLayer(stale_us)

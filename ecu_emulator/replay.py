@@ -14,6 +14,7 @@ from ecu_emulator.canbus import codec
 from ecu_emulator.canbus.vtime import PRIO_DELIVER, Scheduler
 from ecu_emulator.config import ParamSet
 from ecu_emulator.ecu_algorithm import make_ecu
+from ecu_emulator.ecu_can_layer import make_can_layer
 from ecu_emulator.ecu_node import EcuNode
 from ecu_emulator.scenario import Scenario
 
@@ -77,7 +78,7 @@ def replay(
     medium = _CaptureMedium(bitrate)
     medium.sched = sched
     algo = make_ecu(backend, ps, observer, controller)
-    node = EcuNode(sched, medium, algo, lambda t: reference(sc, t))  # type: ignore[arg-type]
+    node = EcuNode(sched, medium, algo, lambda t: reference(sc, t), can_layer=make_can_layer(backend))  # type: ignore[arg-type]
     recorded: list[bytes] = []
     n_sensors = 0
     for m in msgs:

@@ -37,6 +37,7 @@ from hypothesis import strategies as st
 
 from ecu_emulator.canbus import codec
 from ecu_emulator.canbus.codec import DB, E2E, E2EReceiver, EcuMode, Receiver, RxStatus
+from ecu_emulator.sil_can import CDEF as SIL_CDEF
 
 ROOT = Path(__file__).resolve().parents[1]
 FW = ROOT / "firmware"
@@ -70,57 +71,7 @@ C_OF_PY = {
     RxStatus.UNKNOWN_ID: UNKNOWN_ID,
 }
 
-CDEF = """
-typedef struct {
-    uint8_t data_id_list[16];
-    uint8_t data_length;
-    uint8_t max_delta_counter;
-} e2e_p02_config_t;
-typedef struct { uint8_t counter; } e2e_p02_tx_t;
-typedef struct {
-    uint8_t last_valid_counter; uint8_t wait_for_first_data; uint8_t lost_data; uint8_t status;
-} e2e_p02_rx_t;
-typedef struct {
-    uint32_t stale_timeout_us; int32_t x_l_abs_max_raw; uint16_t p_min_raw; uint16_t p_max_raw;
-} ecu_can_config_t;
-typedef enum {
-    ECU_CAN_ACCEPTED = 0, ECU_CAN_UNKNOWN_ID = 1, ECU_CAN_WRONG_DLC = 2, ECU_CAN_CRC_ERROR = 3,
-    ECU_CAN_REPEATED = 4, ECU_CAN_WRONG_SEQUENCE = 5, ECU_CAN_RANGE = 6
-} ecu_can_rx_status_t;
-typedef struct {
-    uint16_t unknown_id; uint16_t wrong_dlc; uint16_t crc_error; uint16_t repeated;
-    uint16_t wrong_sequence; uint16_t range; uint16_t stale; uint16_t lost;
-} ecu_can_counters_t;
-typedef struct {
-    int32_t x_l_raw; uint16_t p_p_raw; uint16_t p_r_raw; uint32_t rx_time_us; uint32_t seq;
-    uint8_t counter; uint8_t lost; uint8_t valid;
-} ecu_can_mailbox_t;
-typedef struct {
-    int32_t x_l_raw; uint16_t p_p_raw; uint16_t p_r_raw; uint32_t rx_time_us; uint32_t age_us;
-    uint32_t seq; uint8_t counter; uint8_t lost; uint8_t valid; uint8_t stale;
-} ecu_can_sensors_t;
-typedef struct {
-    ecu_can_config_t cfg;
-    e2e_p02_rx_t rx_e2e;
-    e2e_p02_tx_t tx_valve;
-    e2e_p02_tx_t tx_status1;
-    e2e_p02_tx_t tx_status2;
-    ecu_can_mailbox_t mailbox;
-    ecu_can_counters_t cnt;
-    uint8_t stale_latched;
-    uint8_t release_counter;
-} ecu_can_t;
-void ecu_can_default_config(ecu_can_config_t *cfg);
-int ecu_can_init(ecu_can_t *ecu, const ecu_can_config_t *cfg);
-void ecu_can_reset(ecu_can_t *ecu);
-ecu_can_rx_status_t ecu_can_rx(ecu_can_t *ecu, uint32_t id, uint8_t dlc, const uint8_t data[8], uint32_t now_us);
-void ecu_can_sensors(const ecu_can_t *ecu, uint32_t now_us, ecu_can_sensors_t *out);
-void ecu_can_note_release(ecu_can_t *ecu, uint32_t now_us);
-uint8_t ecu_can_pack_valve_command(ecu_can_t *ecu, int32_t u_nA, uint8_t mode, uint8_t out[8]);
-uint8_t ecu_can_pack_status1(ecu_can_t *ecu, uint8_t mode, int32_t xi1_raw, int32_t z4_raw, uint8_t out[8]);
-uint8_t ecu_can_pack_status2(ecu_can_t *ecu, int32_t w_opt_raw, int32_t k_raw, uint8_t out[8]);
-long layout_probe(int index);
-"""
+CDEF = SIL_CDEF + "long layout_probe(int index);\n"
 
 # (struct, field or None for sizeof): the probe compiled with the real header returns them, so a
 # cdef that drifts from ecu_can.h fails here instead of corrupting memory.
