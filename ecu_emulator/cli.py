@@ -1,4 +1,5 @@
-"""The ``aseha`` command line: ``run`` (one closed-loop run) and ``paper`` (Tables 2-4, Figures 3-13)."""
+"""The ``aseha`` command line: ``run`` (one closed-loop run), ``replay``, ``paper`` (Tables 2-4,
+Figures 3-13) and ``firmware size`` (text/data/bss of the Cortex-M4 build)."""
 
 from __future__ import annotations
 
@@ -30,11 +31,29 @@ SUMMARY_KEYS = (
 )
 
 
+def _resolve_backend(a: argparse.Namespace) -> str:
+    """SIL (the firmware) unless the controller has no firmware implementation and no backend was
+    asked for; asking for SIL with one is an error that says so."""
+    from ecu_emulator.sil import SilUnsupportedError, check_supported
+
+    if a.backend == "mil":
+        return "mil"
+    try:
+        check_supported(a.observer, a.controller)
+    except SilUnsupportedError as exc:
+        if a.backend == "sil":
+            raise
+        print(f"aseha: note: {exc}; running it on the float reference (MIL)", file=sys.stderr)
+        return "mil"
+    return "sil"
+
+
 def _cmd_run(a: argparse.Namespace) -> int:
     from ecu_emulator.bench import run_closed_loop
     from ecu_emulator.outputs import summary, write_run
     from ecu_emulator.progress import Progress
 
+    a.backend = _resolve_backend(a)
     sc = load_scenario(a.scenario)
     if a.duration is not None:
         if a.duration <= 0:
@@ -60,6 +79,7 @@ def _cmd_run(a: argparse.Namespace) -> int:
         r = run_over_bus(sc, ps, a.observer, a.controller, a.backend, opts, progress=bar.draw)
     bar.close()
     s = summary(r)
+    s["backend"] = r.backend
     if a.out is not None:
         paths = write_run(r, Path(a.out))
         s["out"] = {k: str(v) for k, v in paths.items()}
@@ -91,6 +111,7 @@ def _cmd_run(a: argparse.Namespace) -> int:
 def _cmd_replay(a: argparse.Namespace) -> int:
     from ecu_emulator.replay import replay
 
+    a.backend = _resolve_backend(a)
     rr = replay(
         Path(a.log), load_scenario(a.scenario), load_params(a.params), a.observer, a.controller, a.backend, a.timing
     )
@@ -107,6 +128,56 @@ def _cmd_replay(a: argparse.Namespace) -> int:
             + (f", first mismatch at command {rr.first_mismatch}" if rr.first_mismatch is not None else "")
         )
     return 0 if rr.ok else 1
+
+
+def _cmd_firmware_size(a: argparse.Namespace) -> int:
+    """make -C firmware m4, then arm-none-eabi-size of every object (text/data/bss)."""
+    import shutil
+    import subprocess
+
+    from ecu_emulator.firmware_build import FIRMWARE_DIR, MissingToolError, run_make
+
+    hint = "Debian: apt-get install gcc-arm-none-eabi libnewlib-arm-none-eabi (tools/install_ci_deps.sh)"
+    for tool in ("arm-none-eabi-gcc", "arm-none-eabi-ar", "arm-none-eabi-size"):
+        if shutil.which(tool) is None:
+            raise MissingToolError(tool, hint)
+    run_make("m4")
+    objs = sorted((FIRMWARE_DIR / "build" / "m4" / "obj").rglob("*.o"))
+    proc = subprocess.run(["arm-none-eabi-size", *map(str, objs)], capture_output=True, text=True, check=True)
+    rows: list[tuple[str, int, int, int]] = []
+    for line in proc.stdout.splitlines()[1:]:
+        f = line.split()
+        rows.append((Path(f[5]).name, int(f[0]), int(f[1]), int(f[2])))
+    task = ("aseha_config_default.o", "aseha_model.o", "pabeso.o", "dblf_cfbc.o", "ecu.o", "fx_extra.o")
+
+    def total(names: Sequence[str] | None) -> tuple[int, int, int]:
+        sel = [r for r in rows if names is None or r[0] in names]
+        return sum(r[1] for r in sel), sum(r[2] for r in sel), sum(r[3] for r in sel)
+
+    if a.json:
+        t, d, b = total(None)
+        tt, td, tb = total(task)
+        print(
+            json.dumps(
+                {
+                    "objects": {r[0]: {"text": r[1], "data": r[2], "bss": r[3]} for r in rows},
+                    "total": {"text": t, "data": d, "bss": b},
+                    "ecu_task": {"text": tt, "data": td, "bss": tb},
+                }
+            )
+        )
+        return 0
+    print("Cortex-M4 build (-mcpu=cortex-m4 -mthumb -mfloat-abi=soft -Os), arm-none-eabi-size, bytes:")
+    print(f"  {'object':<26} {'text':>7} {'data':>6} {'bss':>6}")
+    for name, t, d, b in rows:
+        print(f"  {name:<26} {t:>7} {d:>6} {b:>6}")
+    for label, names in (
+        ("ECU task (model, observer, controller, ecu, fx_extra, config)", task),
+        ("all objects", None),
+    ):
+        t, d, b = total(names)
+        print(f"  {'total':<26} {t:>7} {d:>6} {b:>6}   {label}")
+    return 0
 
 
 def _cmd_paper(a: argparse.Namespace) -> int:
@@ -131,7 +202,13 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--duration", type=float, default=None, help="override the scenario duration (s)")
     r.add_argument("--out", default=None, help="directory for metrics.json, trace.csv and plots")
     r.add_argument("--json", action="store_true", help="print one JSON object")
-    r.add_argument("--backend", default="mil", choices=["mil", "sil"], help="float reference or firmware")
+    r.add_argument(
+        "--backend",
+        default=None,
+        choices=["sil", "mil"],
+        help="sil: the fixed-point firmware through cffi (default); mil: the float reference "
+        "(the default for CNISMC, which has no firmware implementation)",
+    )
     r.add_argument(
         "--bus",
         default="virtual",
@@ -155,7 +232,7 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--observer", default="PABESO", type=str.upper, choices=list(OBSERVERS))
     rp.add_argument("--controller", default="DBLF-CFBC", type=str.upper, choices=list(CONTROLLERS))
     rp.add_argument("--params", default="default")
-    rp.add_argument("--backend", default="mil", choices=["mil", "sil"])
+    rp.add_argument("--backend", default=None, choices=["sil", "mil"], help="as for run (default sil)")
     rp.add_argument("--timing", default="exact", choices=["exact", "worst", "ideal"])
     rp.add_argument("--json", action="store_true")
     rp.set_defaults(func=_cmd_replay)
@@ -164,14 +241,25 @@ def build_parser() -> argparse.ArgumentParser:
     pp.add_argument("--params", default="default", help="printed | default | a TOML file")
     pp.add_argument("--quiet", action="store_true", help="no progress bar")
     pp.set_defaults(func=_cmd_paper)
+    fw = sub.add_parser("firmware", help="firmware tools")
+    fws = fw.add_subparsers(dest="fwcmd", required=True)
+    fsz = fws.add_parser("size", help="text/data/bss of the Cortex-M4 build (make -C firmware m4 + arm-none-eabi-size)")
+    fsz.add_argument("--json", action="store_true", help="print one JSON object")
+    fsz.set_defaults(func=_cmd_firmware_size)
     return p
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    from ecu_emulator.firmware_build import FirmwareBuildError
+    from ecu_emulator.sil import SilUnsupportedError
+
     args = build_parser().parse_args(argv)
     try:
         rc: int = args.func(args)
-    except (ConfigError, ScenarioError, BusUnavailableError, FileNotFoundError) as exc:
+    except (ConfigError, ScenarioError, BusUnavailableError, FileNotFoundError, SilUnsupportedError) as exc:
+        print(f"aseha: error: {exc}", file=sys.stderr)
+        return 2
+    except FirmwareBuildError as exc:  # includes MissingToolError (names the tool)
         print(f"aseha: error: {exc}", file=sys.stderr)
         return 2
     return rc

@@ -66,7 +66,8 @@ def test_run_out_writes_metrics_trace_and_plot(tmp_path: Path, capsys: pytest.Ca
 
 
 def test_run_printed_reports_divergence_not_a_crash(capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["run", "--params", "printed", "--duration", "2", "--json"]) == 3
+    # the float reference (the firmware's saturations bound the unstable printed loop to a limit cycle)
+    assert main(["run", "--params", "printed", "--duration", "2", "--backend", "mil", "--json"]) == 3
     d = json.loads(capsys.readouterr().out)
     assert "stroke" in d["diverged"] and d["violations"] > 0
 

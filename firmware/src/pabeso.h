@@ -1,0 +1,103 @@
+/**
+ * @file    pabeso.h
+ * @brief   Extended state observer of eq. 10 with the PABESO bandwidth law (eqs. 7-9);
+ *          SESO and VBESO laws as configuration (aseha_obs_cfg_t.law).
+ *
+ * Exactly the discrete algorithm of ecu_emulator/reference/observers.py (_ESO, PABESO, SESO,
+ * VBESO): at tick k, pabeso_estimate() forms the innovation e1 = x_L - z1, the bandwidth w_k
+ * and the gain products l_i w^i e1 from the estimate z_k; the controller runs; then
+ * pabeso_propagate() advances z by ONE classical RK4 step of
+ *     z1' = z2 + l1 w e1,  z2' = z3 + l2 w^2 e1,
+ *     z3' = alpha_h z2 + beta_h z3 + z4 + gamma_u(u) u + d_phy + l3 w^3 e1,  z4' = l4 w^4 e1
+ * with e1, u, the model terms and w held over the period.
+ *
+ * PABESO (eq. 7): w_d = w_min inside |P_L - P_nom| < delta_P, else
+ * w_min + (w_max - w_min) tanh(eta (|P_L - P_nom| - delta_P) / P_max); eq. 8 discretized
+ * exactly: s+ = a s + (1 - a)(1 - K_f) w_d, w = clip(s + K_f w_d, w_min, w_max),
+ * s0 = (1 - K_f) w_d(0).
+ *
+ * <b>Scaling and overflow behaviour</b> (derivations: firmware/README.md):
+ *   z1 Q31 m (+-1), z2 Q29 m/s (+-4), z3 Q22 m/s^2 (+-512), z4 Q20 m/s^3 (+-2048),
+ *   e1 Q31 m, w, w_d Q23 rad/s, P_L Q4 Pa.
+ *   Gains (recomputed only when w changes, from exact 64/96-bit powers of w): G_i = l_i w^i and
+ *   T G_i as int32 in Q formats chosen per configuration by the generator so that the
+ *   largest value (at w_max) uses 30-31 bits (default: G Q24/Q16/Q12/Q8, T G Q33/Q26/Q22/Q18;
+ *   relative precision at w_min = 15 rad/s better than 4e-8).  Gain products: exact
+ *   32 x 32 -> 64-bit products, rounded once: l2 w^2 e1 Q22 m/s^2, l3 w^3 e1 Q20 m/s^3,
+ *   l4 w^4 e1 Q16 m/s^4 (controller, saturated) and T l_i w^i e1 in the RK4 increment
+ *   formats (observer).
+ *   RK4: the stage increments T f_i are int64 with 16 fraction bits more than the state
+ *   (Q47, Q45, Q38, Q36); the stage states are rounded to the state formats; the final
+ *   update z_i += (D1 + 2 D2 + 2 D3 + D4)/6 carries its rounding remainder to the next step
+ *   (error feedback), so the states accumulate the exact sum of the increments: without it
+ *   the slow observer mode (pole 0.99995 at w = 15) would integrate 0.5 LSB per step up to
+ *   ~2e4 LSB.  Every state and signal saturates (ASEHA_F_OBS_SAT), never wraps.
+ */
+#ifndef PABESO_H
+#define PABESO_H
+
+#include <stdint.h>
+
+#include "aseha_config.h"
+#include "aseha_model.h"
+
+/** Estimate at one tick (what the controller uses). */
+typedef struct
+{
+    int32_t z[4];   /**< Q31 m, Q29 m/s, Q22 m/s^2, Q20 m/s^3: z_k before propagation */
+    int32_t e1;     /**< Q31 m     x_L - z1 */
+    int32_t w;      /**< Q23 rad/s bandwidth used this period */
+    int32_t w_d;    /**< Q23 rad/s desired (unsmoothed) bandwidth */
+    int32_t P_L;    /**< Q4 Pa     P_p - P_r A_r / A_p */
+    int32_t ge2;    /**< Q22 m/s^2  l2 w^2 e1 (saturated, ASEHA_F_OBS_SAT) */
+    int32_t ge3;    /**< Q20 m/s^3  l3 w^3 e1 (saturated) */
+    int32_t ge4;    /**< Q16 m/s^4  l4 w^4 e1 = z4' (saturated) */
+    uint32_t flags; /**< ASEHA_F_OBS_SAT if anything saturated */
+} pabeso_est_t;
+
+/** Observer instance (caller-owned). */
+typedef struct
+{
+    const aseha_obs_cfg_t *cfg;
+    int32_t z[4];    /**< Q31 m, Q29 m/s, Q22 m/s^2, Q20 m/s^3 */
+    int32_t zr[4];   /**< rounding remainders of z, Q47, Q45, Q38, Q36 (|zr| <= 2^15) */
+    int32_t s;       /**< Q23 rad/s  PABESO filter state s = w_opt - K_f w_d */
+    int32_t sr;      /**< remainder of s, Q54 (|sr| <= 2^30) */
+    uint32_t s_started; /**< 0 until the first estimate (s0 = (1 - K_f) w_d) */
+    uint32_t held;   /**< 1 between estimate and propagate */
+    int32_t w;       /**< Q23 rad/s  held bandwidth */
+    int32_t e1;      /**< Q31 m      held innovation */
+    /* gains of the last bandwidth (recomputed only when w changes) */
+    int32_t g_w;     /**< Q23 rad/s  bandwidth of G, HG (0: none yet) */
+    int32_t G[4];    /**< l_i w^i in Q(cfg->q_g[i]) (default Q24 1/s, Q16, Q12, Q8) */
+    int32_t HG[4];   /**< T l_i w^i in Q(cfg->q_hg[i]) (default Q33, Q26, Q22, Q18) */
+    uint32_t flags;  /**< saturation flags of the current tick */
+} pabeso_t;
+
+void pabeso_init(pabeso_t *o, const aseha_obs_cfg_t *cfg);
+/** z0 in the state formats; restarts the bandwidth filter. */
+void pabeso_reset(pabeso_t *o, const int32_t z0[4]);
+
+/** Bandwidth law + innovation: fills est, holds e1 and w for pabeso_propagate(). */
+void pabeso_estimate(pabeso_t *o, int32_t x_q31, int32_t p_p_pa, int32_t p_r_pa,
+                     pabeso_est_t *est);
+
+/** One RK4 step with the applied command u (nA) and gamma_u of sign(u) (Q38 (m/s^3)/nA). */
+void pabeso_propagate(pabeso_t *o, const aseha_terms_t *t, int32_t gamma_q38, int32_t u_nA);
+
+/** Eq. 10's estimate and propagation in one call (observer-only use). */
+void pabeso_step(pabeso_t *o, int32_t x_q31, int32_t p_p_pa, int32_t p_r_pa,
+                 const aseha_terms_t *t, int32_t gamma_q38, int32_t u_nA, pabeso_est_t *est);
+
+/** Gains of eq. 9 for a bandwidth: G = l_i w^i, HG = T l_i w^i (formats as pabeso_t). */
+void pabeso_gains(const aseha_obs_cfg_t *cfg, int32_t w_q23, int32_t G[4], int32_t HG[4]);
+
+/** Gain products l2 w^2 e1, l3 w^3 e1, l4 w^4 e1 into est (formats as pabeso_est_t);
+ *  w Q23, e1 Q31 (the controller's inputs from the observer). */
+void pabeso_gain_products(const aseha_obs_cfg_t *cfg, int32_t w_q23, int32_t e1_q31,
+                          pabeso_est_t *est);
+
+/** Desired bandwidth of eq. 7 (PABESO) from P_L (Q4 Pa), Q23 rad/s. */
+int32_t pabeso_bandwidth(const aseha_obs_cfg_t *cfg, int32_t P_L_q4);
+
+#endif /* PABESO_H */

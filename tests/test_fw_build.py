@@ -1,0 +1,180 @@
+"""Firmware configuration, SIL binding, CLI and build tools.
+
+- The committed default configuration (firmware/src/aseha_config_default.c) is what
+  tools/gen_fw_config.py generates from the Python DEFAULT set (``--check``), and the generator's
+  field set is exactly the C struct's (so Python and C cannot drift).
+- The SIL's cffi view of the structs matches the library (sizes), every supported observer /
+  controller pair runs, CNISMC is refused with a message naming the MIL backend.
+- A missing C compiler or ARM tool gives an error naming it (not a traceback).
+- ``aseha run`` defaults to the SIL backend; ``aseha firmware size`` prints text/data/bss of the
+  Cortex-M4 build (needs arm-none-eabi-gcc: skipped on a developer machine, failing under CI=true).
+- Host instructions per ECU step (callgrind, needs valgrind): a regression guard, with the goal of
+  issue 3 stated beside it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import subprocess
+import sys
+from pathlib import Path
+from typing import Any
+
+import pytest
+import sil_support as sup
+
+from ecu_emulator import firmware_build
+from ecu_emulator.bench import run_closed_loop
+from ecu_emulator.cli import main
+from ecu_emulator.config import DEFAULT, PRINTED
+from ecu_emulator.fw_config import FIELDS, FwConfigError, build_config, flatten
+from ecu_emulator.scenario import BUILTIN
+
+ROOT = Path(__file__).resolve().parents[1]
+
+# regression guards of benchmarks/bench_sil.py (measured 1961 / 2178 when written; goal of
+# issue 3: observer + controller <= 1500, which the deadzone case misses by about 4 %)
+MAX_INSTR_PER_STEP = {"deadzone": 2250, "adapting": 2500}
+
+
+def test_generated_default_config_is_current() -> None:
+    proc = subprocess.run(
+        [sys.executable, str(ROOT / "tools" / "gen_fw_config.py"), "--check"], capture_output=True, text=True
+    )
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+
+
+def test_generator_notices_a_change() -> None:
+    assert build_config(PRINTED) != build_config(DEFAULT)
+    sys.path.insert(0, str(ROOT / "tools"))
+    import gen_fw_config
+
+    assert "aseha_config_default" in gen_fw_config.render()
+
+
+def _fields(ffi: Any, ctype: Any, prefix: str = "") -> set[str]:
+    out: set[str] = set()
+    for name, f in ctype.fields:
+        t = f.type
+        if t.kind == "struct":
+            out |= _fields(ffi, t, f"{prefix}{name}.")
+        else:
+            out.add(f"{prefix}{name}")
+    return out
+
+
+def test_generator_fields_are_the_c_struct() -> None:
+    fw = sup.firmware()
+    c_fields = _fields(fw.ffi, fw.ffi.typeof("aseha_config_t"))
+    py_fields = set(flatten(build_config(DEFAULT)))
+    assert c_fields == py_fields
+    assert py_fields == set(FIELDS)
+
+
+def test_abi_sizes_and_config_version() -> None:
+    fw = sup.firmware()
+    from ecu_emulator.sil import ABI_STRUCTS, new_config
+
+    for i, name in enumerate(ABI_STRUCTS):
+        assert fw.lib.ecu_abi_size(i) == fw.ffi.sizeof(name)
+    assert new_config(fw, build_config(DEFAULT)).version == fw.macros["ASEHA_CONFIG_VERSION"]
+    # the compiled-in default is the generated one
+    assert build_config(DEFAULT)["ctl"]["K3"] == fw.lib.aseha_config_default.ctl.K3
+
+
+@pytest.mark.parametrize(
+    ("obs", "ctl"), [(o, c) for o in ("PABESO", "SESO", "VBESO") for c in ("DBLF-CFBC", "FBLF", "ABLF")]
+)
+def test_every_firmware_pair_runs(obs: str, ctl: str) -> None:
+    sup.firmware()
+    r = run_closed_loop(dataclasses.replace(BUILTIN["step"], duration=1.0), DEFAULT, obs, ctl, backend="sil")
+    assert r.diverged is None and r.metrics["violations"] == 0
+    assert r.metrics["max_abs_xi1_m"] < 1e-3
+
+
+def test_printed_set_runs_in_the_firmware_and_diverges_like_the_reference() -> None:
+    sup.firmware()
+    sc = dataclasses.replace(BUILTIN["step"], duration=2.0)
+    sil = run_closed_loop(sc, PRINTED, backend="sil")
+    mil = run_closed_loop(sc, PRINTED, backend="mil")
+    assert sil.diverged is not None and "stroke" in sil.diverged
+    assert abs(sil.metrics["sim_s"] - mil.metrics["sim_s"]) < 0.05
+
+
+def test_unrepresentable_parameters_are_named() -> None:
+    bad = dataclasses.replace(DEFAULT, observer=dataclasses.replace(DEFAULT.observer, w_max=300.0))
+    with pytest.raises(FwConfigError, match="w_max"):
+        build_config(bad)
+    bad = dataclasses.replace(DEFAULT, controller=dataclasses.replace(DEFAULT.controller, k_inf=1e-4))
+    with pytest.raises(FwConfigError, match="k_inf"):
+        build_config(bad)
+
+
+def test_cnismc_is_refused_by_the_sil_and_defaults_to_mil(capsys: pytest.CaptureFixture[str]) -> None:
+    from ecu_emulator.sil import SilEcu, SilUnsupportedError
+
+    with pytest.raises(SilUnsupportedError, match="mil"):
+        SilEcu(DEFAULT, "PABESO", "CNISMC")
+    assert main(["run", "--controller", "CNISMC", "--duration", "0.2", "--bus", "none", "--json"]) == 0
+    cap = capsys.readouterr()
+    assert json.loads(cap.out)["backend"] == "mil" and "float reference" in cap.err
+    assert main(["run", "--controller", "CNISMC", "--backend", "sil", "--duration", "0.2", "--bus", "none"]) == 2
+    assert "CNISMC" in capsys.readouterr().err
+
+
+def test_run_defaults_to_sil(capsys: pytest.CaptureFixture[str]) -> None:
+    sup.firmware()
+    assert main(["run", "--duration", "0.3", "--bus", "none", "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["backend"] == "sil" and d["violations"] == 0
+
+
+def test_missing_compiler_is_named(monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
+    monkeypatch.delenv("CC", raising=False)
+    monkeypatch.setattr(firmware_build.shutil, "which", lambda _name: None)
+    with pytest.raises(firmware_build.MissingToolError, match="cc or gcc"):
+        firmware_build.find_c_compiler()
+
+    import ecu_emulator.sil as sil
+
+    def no_cc() -> Any:
+        raise firmware_build.MissingToolError("cc or gcc", "install a C99 compiler")
+
+    monkeypatch.setattr(sil, "load_firmware", no_cc)
+    assert main(["run", "--duration", "0.1", "--bus", "none"]) == 2
+    assert "`cc or gcc`" in capsys.readouterr().err
+
+
+def test_missing_arm_tool_is_named(monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
+    import shutil
+
+    real = shutil.which
+    monkeypatch.setattr(shutil, "which", lambda name: None if name.startswith("arm-none-eabi") else real(name))
+    assert main(["firmware", "size"]) == 2
+    assert "arm-none-eabi-gcc" in capsys.readouterr().err
+
+
+def test_firmware_size(capsys: pytest.CaptureFixture[str]) -> None:
+    for tool in ("make", "arm-none-eabi-gcc", "arm-none-eabi-size"):
+        sup.require_tool(tool)
+    assert main(["firmware", "size", "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    task = d["ecu_task"]
+    assert 2000 < task["text"] < 20000 and task["data"] == 0 and task["bss"] == 0
+    for obj in ("pabeso.o", "dblf_cfbc.o", "aseha_model.o", "ecu.o", "fx_extra.o"):
+        assert d["objects"][obj]["text"] > 0
+    assert main(["firmware", "size"]) == 0
+    text = capsys.readouterr().out
+    assert "text" in text and "data" in text and "bss" in text
+
+
+def test_instructions_per_step_regression_guard() -> None:
+    sup.require_tool("valgrind")
+    sup.require_tool("cc")
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    import bench_sil
+
+    res = bench_sil.run(full=False)
+    for case, limit in MAX_INSTR_PER_STEP.items():
+        assert 500 < res[case]["ecu_step"] < limit, (case, res[case])
