@@ -48,8 +48,10 @@ def main() -> None:
     per_period = med / (sc.duration * 1000) * 1e6
     print(f"aseha run over the virtual bus ({backend.upper()}, exact timing, 10 s step), {n} runs")
     print(f"  wall median {med:.2f} s -> real-time factor {sc.duration / med:.1f}x (goal >= 15x)")
-    print(f"  one 1 ms control period costs {per_period:.1f} us; frames per period "
-          f"{sum(r.extra['frames'][k] for k in ('plant_tx', 'ecu_tx')) / 10000:.2f}")
+    print(
+        f"  one 1 ms control period costs {per_period:.1f} us; frames per period "
+        f"{sum(r.extra['frames'][k] for k in ('plant_tx', 'ecu_tx')) / 10000:.2f}"
+    )
     plant = Plant(sc.plant, sc.build_disturbances())
     s0 = initial_state(sc)
     plant.set_state(s0)
@@ -83,8 +85,10 @@ def main() -> None:
     total = sum(parts.values())
     for k, v in parts.items():
         print(f"  {k:<42} {v:7.1f} us  ({100 * v / per_period:4.1f} %)")
-    print(f"  {'rest: scheduler, trace, nodes, status frames':<42} {per_period - total:7.1f} us  "
-          f"({100 * (per_period - total) / per_period:4.1f} %)")
+    print(
+        f"  {'rest: scheduler, trace, nodes, status frames':<42} {per_period - total:7.1f} us  "
+        f"({100 * (per_period - total) / per_period:4.1f} %)"
+    )
 
 
 if __name__ == "__main__":

@@ -72,6 +72,7 @@ def _cmd_run(a: argparse.Namespace) -> int:
             channel=a.channel or ("aseha-bench" if a.bus == "virtual" else "vcan0"),
             timing=a.timing,
             release=a.release,
+            ecu_phase_us=a.ecu_phase_us,
             compute_us=a.compute_us,
             log_dir=Path(a.out) if a.out is not None else None,
             log_format=a.log_format,
@@ -224,6 +225,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     r.add_argument("--release", default="arrival", choices=["arrival", "timer"], help="ECU task release")
     r.add_argument("--compute-us", type=int, default=0, help="ECU task time before its frames are queued")
+    r.add_argument("--ecu-phase-us", type=int, default=500, help="timer release: ECU task offset from sampling")
     r.add_argument("--log-format", default="log", choices=["asc", "blf", "log"], help="bus log format (with --out)")
     r.set_defaults(func=_cmd_run)
     rp = sub.add_parser("replay", help="feed a recorded log's sensor frames to the ECU, compare its commands")

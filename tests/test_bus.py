@@ -121,9 +121,12 @@ def test_arbitration_and_bit_timing() -> None:
     assert got == [(10 + d1, 0x100, 10), (10 + d1 + d2, 0x300, 10 + d1)]
 
 
-def test_bad_frames_are_rejected_counted_and_never_applied() -> None:
-    """Feed the plant node corrupted ValveCommands and the ECU node corrupted PlantSensors."""
+@pytest.mark.parametrize("backend", ["mil", "sil"])
+def test_bad_frames_are_rejected_counted_and_never_applied(backend: str) -> None:
+    """Feed the plant node corrupted ValveCommands and the ECU node corrupted PlantSensors; the
+    ECU's checks are the Python reference (MIL) or the firmware's ecu_can.c (SIL)."""
     from ecu_emulator.ecu_algorithm import make_ecu
+    from ecu_emulator.ecu_can_layer import make_can_layer
     from ecu_emulator.ecu_node import EcuNode
     from plant_sim.can_node import PlantNode
     from plant_sim.plant import Plant, equilibrium_state
@@ -150,8 +153,10 @@ def test_bad_frames_are_rejected_counted_and_never_applied() -> None:
     assert pn.counts["rejected_wrong_sequence"] == 1 and pn.counts["rejected_wrong_dlc"] == 1
     assert pn.counts["rejected_unknown_id"] == 1
     # the ECU node: the mailbox keeps the last good sample
-    algo = make_ecu("mil", DEFAULT, "PABESO", "DBLF-CFBC")
-    en = EcuNode(sched, med, algo, lambda t: __import__("ecu_emulator.bench", fromlist=["x"]).reference(SHORT, t))
+    from ecu_emulator.bench import reference
+
+    algo = make_ecu(backend, DEFAULT, "PABESO", "DBLF-CFBC")
+    en = EcuNode(sched, med, algo, lambda t: reference(SHORT, t), can_layer=make_can_layer(backend))
     sid = codec.message(codec.PLANT_SENSORS).frame_id
     ok = codec.encode_plant_sensors(0.01, 3e6, 1e6, 1)
     en.on_frame(0, can.Message(arbitration_id=sid, data=ok), 0)
