@@ -25,6 +25,7 @@ from ecu_emulator.bus_bench import BusOptions, run_over_bus
 from ecu_emulator.canbus import codec
 from ecu_emulator.config import DEFAULT
 from ecu_emulator.ecu_algorithm import make_ecu
+from ecu_emulator.ecu_can_layer import make_can_layer
 from ecu_emulator.scenario import BUILTIN
 from plant_sim.plant import Plant
 from plant_sim.sensors import Measurement
@@ -71,11 +72,16 @@ def main() -> None:
     ref = reference(sc, 0.0)
     algo.reset((0.0, ref.v, ref.a, 0.0))
     meas = Measurement(0.0, s0[2], s0[3])
+    layer = make_can_layer(backend)
     parts = {
         "plant RK4, 1 ms (2 substeps)": per_call_us(lambda: (plant.set_state(s0), plant.advance(s0[4], 1e-3, 2)), 500),
-        "PlantSensors encode + E2E (cantools)": per_call_us(lambda: codec.encode_plant_sensors(0.01, 3e6, 1e6, 1)),
-        "frame decode + E2E check (cantools), x2": 2 * per_call_us(lambda: codec.decode(fid_v, valve)),
-        "ValveCommand encode + E2E (cantools)": per_call_us(lambda: codec.encode_valve_command(3e-3, 1)),
+        "plant: PlantSensors encode + E2E (cantools)": per_call_us(
+            lambda: codec.encode_plant_sensors(0.01, 3e6, 1e6, 1)
+        ),
+        "plant: ValveCommand decode + E2E (cantools)": per_call_us(lambda: codec.decode(fid_v, valve)),
+        f"ECU CAN layer rx + pack ({'C ecu_can' if backend == 'sil' else 'cantools'})": per_call_us(
+            lambda: (layer.rx(0, fid_s, sensors), layer.pack_valve(3e-3, 1))
+        ),
         "python-can virtual send + recv, x2": 2 * per_call_us(send_recv),
         "exact frame length (stuff bits), x2": 2 * per_call_us(lambda: codec.frame_bits(fid_s, sensors)),
         f"ECU task step ({backend.upper()})": per_call_us(lambda: algo.step(0.0, ref, meas), 1000),
