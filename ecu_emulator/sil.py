@@ -64,14 +64,18 @@ class SilUnsupportedError(ValueError):
     """An observer or controller the firmware does not implement."""
 
 
+_POW2 = tuple(2.0**f for f in range(64))
+_INV = tuple(2.0**-f for f in range(64))  # exact inverses: x * 2^-f == x / 2^f
+
+
 def q(value: float, frac: int) -> int:
     """round(value * 2^frac) saturated to int32 (ties away from zero, as the firmware rounds)."""
+    s = value * _POW2[frac]  # exact: a power-of-two scaling
+    if -2147483648.5 < s < 2147483647.5:  # also false for NaN
+        return int(s + 0.5) if s >= 0.0 else -int(0.5 - s)
     if not math.isfinite(value):
         return INT32_MAX if value > 0 else (INT32_MIN if value < 0 else 0)
-    s = abs(value) * 2.0**frac
-    r = math.floor(s + 0.5)
-    r = -r if value < 0 else r
-    return int(min(max(r, INT32_MIN), INT32_MAX))
+    return INT32_MAX if s > 0 else INT32_MIN
 
 
 def sat_round(value: float) -> int:
@@ -209,22 +213,18 @@ class SilEcu:
 
     def output(self) -> EcuOutput:
         o = self.out
-        z = (
-            o.z[0] / 2.0 ** Q_Z[0],
-            o.z[1] / 2.0 ** Q_Z[1],
-            o.z[2] / 2.0 ** Q_Z[2],
-            o.z[3] / 2.0 ** Q_Z[3],
-        )
+        oz = o.z
+        flags = o.flags
         return EcuOutput(
             u=o.u_nA * 1e-9,
-            k=o.k / 2.0**Q_X,
-            xi1=o.xi1 / 2.0**Q_X,
-            clamped=bool(o.flags & FLAG_BARRIER),
-            saturated=bool(o.flags & FLAG_U_SAT),
-            z=z,
-            w=o.w / 2.0**Q_W,
-            w_d=o.w_d / 2.0**Q_W,
-            P_L=o.P_L / 2.0**Q_PL,
+            k=o.k * _INV[Q_X],
+            xi1=o.xi1 * _INV[Q_X],
+            clamped=bool(flags & FLAG_BARRIER),
+            saturated=bool(flags & FLAG_U_SAT),
+            z=(oz[0] * _INV[Q_Z[0]], oz[1] * _INV[Q_Z[1]], oz[2] * _INV[Q_Z[2]], oz[3] * _INV[Q_Z[3]]),
+            w=o.w * _INV[Q_W],
+            w_d=o.w_d * _INV[Q_W],
+            P_L=o.P_L * _INV[Q_PL],
         )
 
     @property

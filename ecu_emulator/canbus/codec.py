@@ -622,20 +622,24 @@ def _crc15(value: int, nbits: int) -> int:
     return crc
 
 
-_RUNS = re.compile(r"0+|1+")
+_LONG_RUNS = re.compile(r"0{4,}|1{4,}")
 
 
 def _stuff_bits(bitstr: str) -> int:
     """Stuff bits a CAN transmitter inserts into ``bitstr`` ('0'/'1', SOF to CRC end): after five
     equal bits one complementary bit, which itself starts the next run. Per run of equal bits with
     effective length E (its length, plus 1 when the previous run ended with a stuff bit, which has
-    this run's value): floor(E / 5) stuff bits, and one carried on when E is a multiple of 5."""
+    this run's value): floor(E / 5) stuff bits, and one carried on when E is a multiple of 5. Only
+    runs of 4 or more bits can reach 5, and a carry only reaches the run that starts where the
+    previous one ended, so only those runs are visited."""
     count = carry = 0
-    for run in _RUNS.findall(bitstr):
-        e = len(run) + carry
+    prev_end = -1
+    for m in _LONG_RUNS.finditer(bitstr):
+        e = m.end() - m.start() + (carry if m.start() == prev_end else 0)
         k = e // 5
         count += k
         carry = 1 if k and e % 5 == 0 else 0
+        prev_end = m.end()
     return count
 
 
