@@ -13,13 +13,12 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
-import numpy as np
-
 from ecu_emulator.config import ParamSet
 from ecu_emulator.ecu_algorithm import make_ecu
 from ecu_emulator.metrics import Trace, compute
 from ecu_emulator.reference.controllers import Reference
 from ecu_emulator.scenario import Scenario
+from ecu_emulator.trace_rows import new_row, set_ecu, to_trace
 from plant_sim.params import PlantParams
 from plant_sim.plant import Plant, PlantLimitError, equilibrium_state
 from plant_sim.sensors import Sensors
@@ -87,7 +86,7 @@ def run_closed_loop(
     r0 = reference(sc, 0.0)
     ecu.reset((m0.x_L, r0.v, r0.a, 0.0))
     sensors = Sensors(sc.sensors, seed=sc.seed)
-    rows: list[tuple[float, ...]] = []
+    rows: list[list[float]] = []
     diverged: str | None = None
     wall0 = time.perf_counter()
     sub = sc.plant_substeps
@@ -103,30 +102,9 @@ def run_closed_loop(
             diverged = str(exc)
         # true state and true jerk-channel residual d_ext of eq. 6 (from the first RK4 stage)
         acc, d_ext = true_d_ext(plant, model, t, s, out.u, plant.start_rate)
-        z = out.z
-        rows.append(
-            (
-                t,
-                s[0],
-                s[1],
-                acc,
-                s[2],
-                s[3],
-                ref.x,
-                s[0] - ref.x,
-                out.k,
-                out.u,
-                z[0],
-                z[1],
-                z[2],
-                z[3],
-                out.w,
-                out.w_d,
-                out.P_L,
-                d_ext,
-                float(out.clamped),
-            )
-        )
+        row = new_row(t, s, acc, ref.x, out.u, d_ext)
+        set_ecu(row, out)
+        rows.append(row)
         if diverged:
             break
         if not math.isfinite(sum(plant.s) + sum(out.z)):
@@ -135,8 +113,7 @@ def run_closed_loop(
         if progress is not None and k % 200 == 0:
             progress((k + 1) / n)
     wall = time.perf_counter() - wall0
-    mat = np.asarray(rows, dtype=float).reshape(-1, len(Trace.COLUMNS))
-    tr = Trace(**{c: mat[:, i].copy() for i, c in enumerate(Trace.COLUMNS)})
+    tr = to_trace(rows)
     m = compute(tr, T, sc.step_window())
     sim = len(tr.t) * T
     m.update({"sim_s": sim, "wall_s": wall, "rtf": sim / wall if wall > 0 else math.inf})

@@ -17,8 +17,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from ecu_emulator.bench import RunResult, initial_state, reference, true_d_ext
 from ecu_emulator.canbus import codec
 from ecu_emulator.canbus.buslog import log_path, open_writer
@@ -27,8 +25,9 @@ from ecu_emulator.config import ParamSet
 from ecu_emulator.ecu_algorithm import EcuOutput, make_ecu
 from ecu_emulator.ecu_can_layer import make_can_layer
 from ecu_emulator.ecu_node import EcuNode
-from ecu_emulator.metrics import Trace, compute
+from ecu_emulator.metrics import compute
 from ecu_emulator.scenario import Scenario
+from ecu_emulator.trace_rows import new_row, set_ecu, to_trace
 from plant_sim.can_node import PlantNode
 from plant_sim.params import PlantParams
 from plant_sim.plant import Plant, PlantLimitError
@@ -83,7 +82,6 @@ def run_over_bus(
     # ECU's output computed from that very sample when it arrives (NaN if the frame never did).
     rows: list[list[float]] = []
     row_of_sample: dict[int, int] = {}
-    nan4 = [math.nan] * 4
 
     def on_sample(t_us: int, m: Measurement, u: float) -> None:
         t = t_us * 1e-6
@@ -92,26 +90,7 @@ def run_over_bus(
         acc, d_ext = true_d_ext(plant, model, t, s, u, rate)
         r = reference(sc, t)
         row_of_sample[t_us] = len(rows)
-        rows.append(
-            [
-                t,
-                s[0],
-                s[1],
-                acc,
-                s[2],
-                s[3],
-                r.x,
-                s[0] - r.x,
-                math.nan,
-                u,
-                *nan4,
-                math.nan,
-                math.nan,
-                math.nan,
-                d_ext,
-                0.0,
-            ]
-        )
+        rows.append(new_row(t, s, acc, r.x, u, d_ext))
         if progress is not None and len(rows) % 200 == 0:
             progress(len(rows) / n)
 
@@ -119,10 +98,7 @@ def run_over_bus(
         i = row_of_sample.pop(sample_us, None)
         if i is None:
             return
-        row = rows[i]
-        row[8] = out.k
-        row[10:14] = out.z
-        row[14], row[15], row[16], row[18] = out.w, out.w_d, out.P_L, float(out.clamped)
+        set_ecu(rows[i], out)
 
     pnode = PlantNode(
         sched,
@@ -180,8 +156,7 @@ def run_over_bus(
         medium.shutdown()
         if writer is not None:
             writer.stop()
-    mat = np.asarray(rows, dtype=float).reshape(-1, len(Trace.COLUMNS))
-    tr = Trace(**{c: mat[:, i].copy() for i, c in enumerate(Trace.COLUMNS)})
+    tr = to_trace(rows)
     m = compute(tr, ps.ecu.T, sc.step_window())
     sim = len(tr.t) * ps.ecu.T
     m.update({"sim_s": sim, "wall_s": wall, "rtf": sim / wall if wall > 0 else math.inf})

@@ -1,0 +1,34 @@
+"""Building a ``metrics.Trace`` sample by sample, the one layout both benches (ideal sampling and
+over the bus) write: the plant's true state at a sampling instant, then the ECU's output computed
+from that sample (NaN until it exists)."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+from ecu_emulator.ecu_algorithm import EcuOutput
+from ecu_emulator.metrics import Trace
+
+_COL = {c: i for i, c in enumerate(Trace.COLUMNS)}
+_K, _Z1, _W, _WD, _PL, _CL = _COL["k"], _COL["z1"], _COL["w"], _COL["w_d"], _COL["P_L"], _COL["clamped"]
+
+
+def new_row(t: float, s: Sequence[float], acc: float, xd: float, u: float, d_ext: float) -> list[float]:
+    """The plant's part of one row (columns of ``Trace.COLUMNS``); the ECU's part is NaN."""
+    nan = math.nan
+    return [t, s[0], s[1], acc, s[2], s[3], xd, s[0] - xd, nan, u, nan, nan, nan, nan, nan, nan, nan, d_ext, 0.0]
+
+
+def set_ecu(row: list[float], out: EcuOutput) -> None:
+    """Fill in what the ECU computed from this row's sample."""
+    row[_K] = out.k
+    row[_Z1 : _Z1 + 4] = out.z
+    row[_W], row[_WD], row[_PL], row[_CL] = out.w, out.w_d, out.P_L, float(out.clamped)
+
+
+def to_trace(rows: Sequence[Sequence[float]]) -> Trace:
+    mat = np.asarray(rows, dtype=float).reshape(-1, len(Trace.COLUMNS))
+    return Trace(**{c: mat[:, i].copy() for i, c in enumerate(Trace.COLUMNS)})
