@@ -38,34 +38,10 @@ from ecu_emulator.firmware_build import (
     build_host_library,
     run_make,
 )
+from ecu_emulator.sil import header_cdef
 
-CDEF = """
-typedef enum { FX_OK = 0, FX_SATURATED = 1 } fx_status_t;
-int32_t fx_sat32(int64_t v);
-int32_t fx_add_sat(int32_t a, int32_t b);
-int32_t fx_sub_sat(int32_t a, int32_t b);
-int32_t fx_neg_sat(int32_t a);
-int32_t fx_abs_sat(int32_t a);
-int32_t fx_shift_round(int64_t v, int shift);
-int32_t fx_mul_q(int32_t a, int32_t b, int shift);
-int32_t fx_mul_q31(int32_t a, int32_t b);
-int32_t fx_mul_q30(int32_t a, int32_t b);
-int32_t fx_mul_q16(int32_t a, int32_t b);
-int32_t fx_mul_q15(int32_t a, int32_t b);
-int32_t fx_div_q(int32_t num, int32_t den, int shift);
-int32_t fx_recip_q(int32_t x, int q_in, int q_out);
-uint32_t fx_isqrt64(uint64_t x);
-int32_t fx_sqrt_qq(int32_t x, int q_in, int q_out);
-int32_t fx_sqrt_q(int32_t x, int q);
-int32_t fx_exp_neg_q30(int32_t x_q16);
-int32_t fx_tanh_q16(int32_t x_q16);
-int32_t fx_sin_q30(int32_t theta_q29);
-int32_t fx_cos_q30(int32_t theta_q29);
-void fx_sincos_q30(int32_t theta_q29, int32_t *sin_q30, int32_t *cos_q30);
-int32_t fx_cos2_q30(int32_t theta_q29);
-fx_status_t fx_tan_q23(int32_t theta_q29, int32_t *tan_q23);
-fx_status_t fx_sec2_q23(int32_t theta_q29, int32_t *sec2_q23);
-"""
+# the prototypes of fixmath.h itself (one source: the header), as the SIL reads its headers
+CDEF = header_cdef(("fixmath.h",))[0]
 
 I32_MIN, I32_MAX = -(2**31), 2**31 - 1
 I64_MIN, I64_MAX = -(2**63), 2**63 - 1
