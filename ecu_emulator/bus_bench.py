@@ -177,6 +177,7 @@ def run_over_bus(
         "bus_load_pct": 100.0 * medium.stats.busy_us / (sim * 1e6)
         if o.timing != "ideal"
         else _load_at(medium, o.bitrate, sim),
+        "bus_max_wait_us": medium.stats.max_wait_us,
         "log": str(lpath) if lpath else None,
     }
     if progress is not None:

@@ -49,7 +49,7 @@ class EcuNode:
         self.status_every, self.stale_us = status_every, stale_us
         self.on_output = on_output
         self.can: CanLayer = can_layer if can_layer is not None else PyCanLayer(stale_us)
-        self.sof_us: dict[int, int] = {}  # arrival time -> start of frame of the accepted sample
+        self._sof: tuple[int, int] = (-1, -1)  # (arrival, start of frame) of the newest accepted sample
         self.ecu_counts: Counter[str] = Counter()
         self.started = False
         self.releases = 0
@@ -75,7 +75,7 @@ class EcuNode:
         sample = self.can.rx(t_us, fid, bytes(msg.data))
         if sample is None:
             return
-        self.sof_us = {t_us: sof_us}
+        self._sof = (t_us, sof_us)
         if self.release == "arrival":
             self._task(t_us)
 
@@ -88,7 +88,7 @@ class EcuNode:
         mb = self.can.release(t_us)
         if mb is None:
             return
-        sample_us = self.sof_us.get(mb.arrival_us, mb.arrival_us)
+        sample_us = self._sof[1] if self._sof[0] == mb.arrival_us else mb.arrival_us
         t_s = sample_us * 1e-6
         ref = self.reference(t_s)
         if not self.started:

@@ -67,6 +67,7 @@ class BusStats:
     busy_us: float = 0.0
     frames: int = 0
     per_id: dict[int, int] = field(default_factory=dict)
+    max_wait_us: int = 0  # longest time a frame waited in its controller for the bus (arbitration)
 
 
 class BusUnavailableError(RuntimeError):
@@ -153,6 +154,7 @@ class CanMedium:
             self._busy = False
             return
         _, _, f = heapq.heappop(self._pending)
+        self.stats.max_wait_us = max(self.stats.max_wait_us, t_us - f.queued_us)
         bits = self._bits(f)
         dur = bits * 1_000_000 // self.bitrate  # integer us, floor
         self.stats.busy_us += bits * 1e6 / self.bitrate
