@@ -18,16 +18,23 @@ from ecu_emulator.ecu_can_layer import SENSORS_ID, Sample
 from ecu_emulator.firmware_build import build_host_library
 from plant_sim.sensors import Measurement
 
-CDEF = """
+# e2e_p02.h's types (also used by tests/test_e2e.py)
+E2E_CDEF = """
 typedef struct {
     uint8_t data_id_list[16];
     uint8_t data_length;
     uint8_t max_delta_counter;
 } e2e_p02_config_t;
+typedef enum {
+    E2E_P02_OK = 0, E2E_P02_INITIAL = 1, E2E_P02_OK_SOME_LOST = 2, E2E_P02_REPEATED = 3,
+    E2E_P02_WRONG_SEQUENCE = 4, E2E_P02_ERROR = 5
+} e2e_p02_status_t;
 typedef struct { uint8_t counter; } e2e_p02_tx_t;
 typedef struct {
     uint8_t last_valid_counter; uint8_t wait_for_first_data; uint8_t lost_data; uint8_t status;
 } e2e_p02_rx_t;
+"""
+CDEF = E2E_CDEF + """
 typedef struct {
     uint32_t stale_timeout_us; int32_t x_l_abs_max_raw; uint16_t p_min_raw; uint16_t p_max_raw;
 } ecu_can_config_t;
@@ -152,4 +159,4 @@ class CCanLayer:
         return s1, bytes(self._out)
 
 
-__all__ = ["CDEF", "SENSORS_ID", "CCanLayer"]
+__all__ = ["CDEF", "E2E_CDEF", "SENSORS_ID", "CCanLayer"]

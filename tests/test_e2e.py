@@ -21,25 +21,13 @@ from hypothesis import strategies as st
 
 from ecu_emulator.canbus import codec
 from ecu_emulator.canbus.codec import E2E, E2EReceiver, E2ESender, E2EStatus, RxStatus
+from ecu_emulator.sil_can import E2E_CDEF
 
 ROOT = Path(__file__).resolve().parents[1]
 SRC = ROOT / "firmware" / "src"
 CFLAGS = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-Wconversion", "-Wsign-conversion", "-O2"]
 
-CDEF = """
-typedef struct {
-    uint8_t data_id_list[16];
-    uint8_t data_length;
-    uint8_t max_delta_counter;
-} e2e_p02_config_t;
-typedef enum {
-    E2E_P02_OK = 0, E2E_P02_INITIAL = 1, E2E_P02_OK_SOME_LOST = 2, E2E_P02_REPEATED = 3,
-    E2E_P02_WRONG_SEQUENCE = 4, E2E_P02_ERROR = 5
-} e2e_p02_status_t;
-typedef struct { uint8_t counter; } e2e_p02_tx_t;
-typedef struct {
-    uint8_t last_valid_counter; uint8_t wait_for_first_data; uint8_t lost_data; uint8_t status;
-} e2e_p02_rx_t;
+CDEF = E2E_CDEF + """
 uint8_t e2e_crc8h2f(const uint8_t *data, size_t length, uint8_t start_value, int is_first_call);
 uint8_t e2e_p02_compute_crc(const e2e_p02_config_t *cfg, const uint8_t *data);
 void e2e_p02_protect_counter(const e2e_p02_config_t *cfg, uint8_t counter, uint8_t *data);
