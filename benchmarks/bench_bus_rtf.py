@@ -20,12 +20,11 @@ from collections.abc import Callable
 
 import can
 
-from ecu_emulator.bench import initial_state, reference
-from ecu_emulator.bus_bench import BusOptions, run_over_bus
+from ecu_emulator.bench.common import initial_state, reference
+from ecu_emulator.bench.over_bus import BusOptions, run_over_bus
 from ecu_emulator.canbus import codec
 from ecu_emulator.config import DEFAULT
-from ecu_emulator.ecu_algorithm import make_ecu
-from ecu_emulator.ecu_can_layer import make_can_layer
+from ecu_emulator.ecu.factory import make_can_layer, make_ecu
 from ecu_emulator.scenario import BUILTIN
 from plant_sim.plant import Plant
 from plant_sim.sensors import Measurement

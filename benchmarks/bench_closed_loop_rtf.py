@@ -10,7 +10,7 @@ import statistics
 import sys
 import time
 
-from ecu_emulator.bench import run_closed_loop
+from ecu_emulator.bench.no_bus import run_closed_loop
 from ecu_emulator.config import DEFAULT
 from ecu_emulator.scenario import BUILTIN
 

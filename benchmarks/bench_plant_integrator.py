@@ -19,7 +19,8 @@ from collections.abc import Callable
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from ecu_emulator.bench import initial_state, run_closed_loop
+from ecu_emulator.bench.common import initial_state
+from ecu_emulator.bench.no_bus import run_closed_loop
 from ecu_emulator.config import DEFAULT
 from ecu_emulator.scenario import BUILTIN
 from plant_sim.plant import Plant

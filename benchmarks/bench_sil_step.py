@@ -24,10 +24,11 @@ import timeit
 from pathlib import Path
 
 from ecu_emulator.config import DEFAULT
-from ecu_emulator.firmware_build import FIRMWARE_DIR, find_c_compiler
-from ecu_emulator.fw_config import build_config
-from ecu_emulator.reference.controllers import Reference
-from ecu_emulator.sil import SilEcu, header_cdef, load_firmware, new_config
+from ecu_emulator.ecu.interface import Reference
+from ecu_emulator.ecu.sil.build import FIRMWARE_DIR, find_c_compiler
+from ecu_emulator.ecu.sil.ffi import header_cdef, load_firmware
+from ecu_emulator.ecu.sil.fw_config import build_config
+from ecu_emulator.ecu.sil.task import SilEcu, new_config
 from plant_sim.sensors import Measurement
 
 N = 2000

@@ -60,7 +60,7 @@ class ControllerParams:
     theta_max: float = 1.5  # rad, guard of pi xi1^2 / (2 k^2) below pi/2
     u_max: float = 0.05  # A, valve current limit of the controller output (the paper states none)
     filter_disc: FilterDisc = "pfoh"  # discretization of the command filters and compensators
-    # CNISMC (ref. 37, reconstructed; see reference/cnismc.py)
+    # CNISMC (ref. 37, reconstructed; see ecu/mil/controllers.py)
     c1: float = 300.0
     c2: float = 160.0
     smc_k1: float = 1e4

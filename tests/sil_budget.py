@@ -29,9 +29,9 @@ import numpy as np
 from sil_support import Recording, firmware
 
 from ecu_emulator.config import DEFAULT, ParamSet
-from ecu_emulator.fw_config import FIELDS, build_config, flatten
-from ecu_emulator.reference.filters import CommandFilter, Compensator
-from ecu_emulator.reference.observers import error_matrix, gains, sampled_error_transition
+from ecu_emulator.ecu.filters import CommandFilter, Compensator
+from ecu_emulator.ecu.mil.observers import error_matrix, gains, sampled_error_transition
+from ecu_emulator.ecu.sil.fw_config import FIELDS, build_config, flatten
 
 
 def L(qf: int) -> float:
@@ -144,7 +144,7 @@ def gain_errors(ps: ParamSet, law: str, cq: ConfigQuant, w_values: np.ndarray) -
     with the firmware's own pabeso_gains()."""
     fw = firmware()
     ffi, lib = fw.ffi, fw.lib
-    from ecu_emulator.sil import new_config
+    from ecu_emulator.ecu.sil.task import new_config
 
     l, T = ps.observer.l, ps.ecu.T
     cfg = new_config(fw, build_config(ps, law, "DBLF-CFBC"))

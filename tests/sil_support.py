@@ -11,22 +11,24 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import os
-import shutil
 from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cache
-from typing import Any, NoReturn
+from typing import Any
 
 import numpy as np
-import pytest
+from conftest import in_ci as in_ci
+from conftest import missing as missing
+from conftest import require_tool as require_tool
 
-from ecu_emulator.bench import reference, run_closed_loop
+from ecu_emulator.bench.common import reference
+from ecu_emulator.bench.no_bus import run_closed_loop
 from ecu_emulator.config import DEFAULT, ParamSet
-from ecu_emulator.firmware_build import MissingToolError, find_c_compiler, find_make
-from ecu_emulator.fw_config import build_config
-from ecu_emulator.reference.controllers import ControlInput, Reference, make_controller
-from ecu_emulator.reference.observers import Estimate, gains, make_observer
+from ecu_emulator.ecu.interface import Reference
+from ecu_emulator.ecu.mil.controllers import ControlInput, make_controller
+from ecu_emulator.ecu.mil.observers import Estimate, gains, make_observer
+from ecu_emulator.ecu.sil.build import MissingToolError, find_c_compiler, find_make
+from ecu_emulator.ecu.sil.fw_config import build_config
 from ecu_emulator.scenario import BUILTIN
 from plant_sim.params import PlantParams
 from plant_sim.sensors import Measurement
@@ -37,25 +39,8 @@ NM_TO_Q31_Q29 = 1152921505  # round(2^31 / 1e9 * 2^29), as in ecu.c
 
 
 # ---------------------------------------------------------------------------------------------
-# tool policy: skip on a developer machine, fail under CI=true
+# tool policy (conftest.py): skip on a developer machine, fail under CI=true
 # ---------------------------------------------------------------------------------------------
-def in_ci() -> bool:
-    return os.environ.get("CI", "").lower() == "true"
-
-
-def missing(reason: str) -> NoReturn:
-    if in_ci():
-        pytest.fail(f"{reason} (CI=true: the tool must be installed, see tools/install_ci_deps.sh)")
-    pytest.skip(reason)
-
-
-def require_tool(tool: str) -> str:
-    path = shutil.which(tool)
-    if path is None:
-        missing(f"`{tool}` not on PATH")
-    return path
-
-
 def require_c_toolchain() -> None:
     try:
         find_make()
@@ -67,7 +52,7 @@ def require_c_toolchain() -> None:
 @cache
 def firmware() -> Any:
     require_c_toolchain()
-    from ecu_emulator.sil import load_firmware
+    from ecu_emulator.ecu.sil.ffi import load_firmware
 
     return load_firmware()
 
@@ -76,7 +61,7 @@ def firmware() -> Any:
 # quantization helpers (bit-exact with the firmware's rounding: round half up / away from zero)
 # ---------------------------------------------------------------------------------------------
 def q(value: float, frac: int) -> int:
-    from ecu_emulator.sil import q as sil_q
+    from ecu_emulator.ecu.sil.task import q as sil_q
 
     return sil_q(value, frac)
 
@@ -159,7 +144,7 @@ def observer_pair(rec: Recording, law: str = "PABESO", ps: ParamSet = DEFAULT) -
     """Per-tick (MIL, SIL) of z1..z4, e1, w, w_d and the model terms; arrays of shape (n, 2)."""
     fw = firmware()
     ffi, lib = fw.ffi, fw.lib
-    from ecu_emulator.sil import new_config
+    from ecu_emulator.ecu.sil.task import new_config
 
     cfg = new_config(fw, build_config(ps, law, "DBLF-CFBC"))
     model = ffi.new("aseha_model_t *")
@@ -238,7 +223,7 @@ def controller_pair(rec: Recording, controller: str = "DBLF-CFBC", ps: ParamSet 
     """Per-tick (MIL, SIL) of u [A], k, xi1 and the internal signals (SI); arrays of shape (n, 2)."""
     fw = firmware()
     ffi, lib = fw.ffi, fw.lib
-    from ecu_emulator.sil import new_config
+    from ecu_emulator.ecu.sil.task import new_config
 
     cfg = new_config(fw, build_config(ps, "PABESO", controller))
     model = ffi.new("aseha_model_t *")

@@ -11,13 +11,13 @@ import can
 import numpy as np
 import pytest
 
-from ecu_emulator.bench import run_closed_loop
-from ecu_emulator.bus_bench import BusOptions, run_over_bus
+from ecu_emulator.bench.no_bus import run_closed_loop
+from ecu_emulator.bench.over_bus import BusOptions, run_over_bus
+from ecu_emulator.bench.replay import replay
 from ecu_emulator.canbus import codec
 from ecu_emulator.canbus.vtime import BusUnavailableError, CanMedium, Scheduler, open_bus
 from ecu_emulator.cli import main
 from ecu_emulator.config import DEFAULT
-from ecu_emulator.replay import replay
 from ecu_emulator.scenario import BUILTIN
 
 Q_X = codec.resolution(codec.PLANT_SENSORS, "x_L")  # 0.2 um
@@ -125,10 +125,9 @@ def test_arbitration_and_bit_timing() -> None:
 def test_bad_frames_are_rejected_counted_and_never_applied(backend: str) -> None:
     """Feed the plant node corrupted ValveCommands and the ECU node corrupted PlantSensors; the
     ECU's checks are the Python reference (MIL) or the firmware's ecu_can.c (SIL)."""
-    from ecu_emulator.ecu_algorithm import make_ecu
-    from ecu_emulator.ecu_can_layer import make_can_layer
-    from ecu_emulator.ecu_node import EcuNode
-    from plant_sim.can_node import PlantNode
+    from ecu_emulator.bench.ecu_node import EcuNode
+    from ecu_emulator.bench.plant_node import PlantNode
+    from ecu_emulator.ecu.factory import make_can_layer, make_ecu
     from plant_sim.plant import Plant, equilibrium_state
     from plant_sim.sensors import Sensors
 
@@ -148,12 +147,13 @@ def test_bad_frames_are_rejected_counted_and_never_applied(backend: str) -> None
     for data, fid in ((bad_crc, vid), (frozen, vid), (skipped, vid), (good[:7], vid), (good, 0x555)):
         pn.on_frame(0, can.Message(arbitration_id=fid, data=data), 0)
         assert pn.u == pytest.approx(2e-3), "a rejected command must never be applied"
-    assert pn.counts["rejected"] == 5
-    assert pn.counts["rejected_crc_error"] == 1 and pn.counts["rejected_repeated"] == 1
-    assert pn.counts["rejected_wrong_sequence"] == 1 and pn.counts["rejected_wrong_dlc"] == 1
-    assert pn.counts["rejected_unknown_id"] == 1
+    rej = pn.counters.rejected_by
+    assert pn.counters.rejected == 5
+    assert rej[codec.RxStatus.CRC_ERROR] == 1 and rej[codec.RxStatus.REPEATED] == 1
+    assert rej[codec.RxStatus.WRONG_SEQUENCE] == 1 and rej[codec.RxStatus.WRONG_DLC] == 1
+    assert rej[codec.RxStatus.UNKNOWN_ID] == 1
     # the ECU node: the mailbox keeps the last good sample
-    from ecu_emulator.bench import reference
+    from ecu_emulator.bench.common import reference
 
     algo = make_ecu(backend, DEFAULT, "PABESO", "DBLF-CFBC")
     en = EcuNode(sched, med, algo, lambda t: reference(SHORT, t), can_layer=make_can_layer(backend))
@@ -172,9 +172,9 @@ def test_bad_frames_are_rejected_counted_and_never_applied(backend: str) -> None
     ):
         en.on_frame(0, can.Message(arbitration_id=sid, data=data), 0)
         assert en.mailbox.meas.x_L == pytest.approx(0.01)
-    c = en.counts
-    assert (c["rx_crc_errors"], c["rx_counter_errors"], c["rx_dlc_errors"], c["rx_range"]) == (1, 2, 1, 1)
-    assert c["rejected"] == 5
+    c = en.counters
+    assert (c.crc_error, c.counter_errors, c.wrong_dlc, c.range) == (1, 2, 1, 1)
+    assert c.rejected == 5
     med.shutdown()
 
 

@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from ecu_emulator.cli import main
-from ecu_emulator.outputs import read_trace
+from ecu_emulator.report.outputs import read_trace
 
 JSON_KEYS = {
     "rmse_xi1_m",

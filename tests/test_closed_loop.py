@@ -8,10 +8,10 @@ import itertools
 import numpy as np
 import pytest
 
-from ecu_emulator.bench import run_closed_loop
+from ecu_emulator.bench.no_bus import run_closed_loop
 from ecu_emulator.config import DEFAULT, PRINTED
-from ecu_emulator.reference.controllers import CONTROLLERS
-from ecu_emulator.reference.observers import OBSERVERS
+from ecu_emulator.ecu.mil.controllers import CONTROLLERS
+from ecu_emulator.ecu.mil.observers import OBSERVERS
 from ecu_emulator.scenario import BUILTIN
 
 

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import random
 import re
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -13,20 +12,18 @@ from typing import Any
 
 import pytest
 from cffi import FFI
+from conftest import C_WARN, c_compiler
 
 from ecu_emulator.canbus import codec
 from ecu_emulator.canbus.codec import DB, E2E
 
 ROOT = Path(__file__).resolve().parents[1]
 GEN = ROOT / "firmware" / "generated"
-CFLAGS = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-Wconversion", "-Wsign-conversion"]
+CFLAGS = C_WARN
 
 
 def _cc() -> str:
-    cc = shutil.which("gcc") or shutil.which("cc")
-    if cc is None:
-        pytest.skip("no C compiler")
-    return cc
+    return c_compiler("gcc", "cc")
 
 
 def test_generated_code_is_up_to_date() -> None:

@@ -10,15 +10,15 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from ecu_emulator.config import DEFAULT, ControllerParams
-from ecu_emulator.reference.controllers import (
+from ecu_emulator.ecu.filters import CommandFilter, Compensator
+from ecu_emulator.ecu.mil.controllers import (
     CNISMC,
     DBLFCFBC,
     ControlInput,
     Reference,
     make_controller,
 )
-from ecu_emulator.reference.filters import CommandFilter, Compensator
-from ecu_emulator.reference.observers import Estimate, gains
+from ecu_emulator.ecu.mil.observers import Estimate, gains
 from plant_sim.params import PlantParams
 from plant_sim.sensors import Measurement
 from plant_sim.third_order import ThirdOrderModel

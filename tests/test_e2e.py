@@ -4,7 +4,6 @@ implementation (the independent reference), and the Python E2EReceiver against t
 from __future__ import annotations
 
 import random
-import shutil
 import subprocess
 from pathlib import Path
 from typing import Any
@@ -16,27 +15,19 @@ from cantools.autosar.end_to_end import apply_profile2_crc, check_profile2_crc, 
 from cantools.database.can import Database
 from cantools.database.can.formats.arxml import AutosarEnd2EndProperties, AutosarMessageSpecifics
 from cffi import FFI
+from conftest import C_WARN, c_compiler
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from ecu_emulator.canbus import codec
 from ecu_emulator.canbus.codec import E2E, E2EReceiver, E2ESender, E2EStatus, RxStatus
-from ecu_emulator.sil_can import E2E_CDEF
+from ecu_emulator.ecu.sil.ffi import E2E_CDEF
 
 ROOT = Path(__file__).resolve().parents[1]
 SRC = ROOT / "firmware" / "src"
-CFLAGS = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-Wconversion", "-Wsign-conversion", "-O2"]
+CFLAGS = [*C_WARN, "-O2"]
 
-CDEF = E2E_CDEF + """
-uint8_t e2e_crc8h2f(const uint8_t *data, size_t length, uint8_t start_value, int is_first_call);
-uint8_t e2e_p02_compute_crc(const e2e_p02_config_t *cfg, const uint8_t *data);
-void e2e_p02_protect_counter(const e2e_p02_config_t *cfg, uint8_t counter, uint8_t *data);
-void e2e_p02_tx_init(e2e_p02_tx_t *tx);
-void e2e_p02_protect(const e2e_p02_config_t *cfg, e2e_p02_tx_t *tx, uint8_t *data);
-void e2e_p02_rx_init(e2e_p02_rx_t *rx);
-e2e_p02_status_t e2e_p02_check(const e2e_p02_config_t *cfg, e2e_p02_rx_t *rx, const uint8_t *data);
-int e2e_p02_status_accepted(e2e_p02_status_t status);
-"""
+CDEF = E2E_CDEF  # e2e_p02.h read by the SIL loader: its types and prototypes
 
 
 class CE2E:
@@ -69,9 +60,7 @@ class CE2E:
 
 @pytest.fixture(scope="module")
 def c_e2e(tmp_path_factory: pytest.TempPathFactory) -> CE2E:
-    cc = shutil.which("cc") or shutil.which("gcc")
-    if cc is None:
-        pytest.skip("no C compiler")
+    cc = c_compiler()
     out = tmp_path_factory.mktemp("e2e") / "libe2e_p02.so"
     subprocess.run([cc, *CFLAGS, "-shared", "-fPIC", str(SRC / "e2e_p02.c"), "-o", str(out)], check=True)
     return CE2E(out)

@@ -28,16 +28,17 @@ from collections import Counter
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, NoReturn
+from typing import Any
 
 import pytest
 from cffi import FFI
+from conftest import C_WARN, missing
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from ecu_emulator.canbus import codec
 from ecu_emulator.canbus.codec import DB, E2E, E2EReceiver, EcuMode, Receiver, RxStatus
-from ecu_emulator.sil_can import CDEF as SIL_CDEF
+from ecu_emulator.ecu.sil.ffi import CAN_CDEF as SIL_CDEF
 
 ROOT = Path(__file__).resolve().parents[1]
 FW = ROOT / "firmware"
@@ -45,7 +46,7 @@ SRC, GEN = FW / "src", FW / "generated"
 C_SOURCES = [SRC / "ecu_can.c", SRC / "e2e_p02.c", GEN / "aseha.c"]
 C_TEST = FW / "tests" / "test_ecu_can.c"
 HEADER = SRC / "ecu_can.h"
-WARN = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-Wconversion", "-Wsign-conversion"]
+WARN = C_WARN
 INCLUDES = [f"-I{SRC}", f"-I{GEN}"]
 SAN = ["-fsanitize=undefined,address", "-fno-sanitize-recover=all", "-fno-omit-frame-pointer", "-g", "-O1"]
 
@@ -110,21 +111,10 @@ LAYOUT: tuple[tuple[str, str | None], ...] = (
 # --------------------------------------------------------------------------------------------
 # Tool policy and library
 # --------------------------------------------------------------------------------------------
-def _in_ci() -> bool:
-    return os.environ.get("CI", "").lower() == "true"
-
-
-def _missing(reason: str) -> NoReturn:
-    """Skip on a developer machine, fail in CI (CI=true) where the tools must be installed."""
-    if _in_ci():
-        pytest.fail(f"{reason} (CI=true: the C compiler must be installed, see tools/install_ci_deps.sh)")
-    pytest.skip(reason)
-
-
 def _gcc() -> str:
     cc = shutil.which("gcc")
     if cc is None:
-        _missing("`gcc` not on PATH: the firmware's ecu_can.c cannot be compiled")
+        missing("`gcc` not on PATH: the firmware's ecu_can.c cannot be compiled")
     return cc
 
 

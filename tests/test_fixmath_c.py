@@ -18,27 +18,26 @@ a missing tool skips on a developer machine and fails when CI=true.
 from __future__ import annotations
 
 import math
-import os
 import re
-import shutil
 import subprocess
 from collections.abc import Callable, Iterable
 from functools import cache
 from pathlib import Path
-from typing import Any, NoReturn
+from typing import Any
 
 import numpy as np
 import pytest
+from conftest import missing, require_tool
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from ecu_emulator.firmware_build import (
+from ecu_emulator.ecu.sil.build import (
     FIRMWARE_DIR,
     MissingToolError,
     build_host_library,
     run_make,
 )
-from ecu_emulator.sil import header_cdef
+from ecu_emulator.ecu.sil.ffi import header_cdef
 
 # the prototypes of fixmath.h itself (one source: the header), as the SIL reads its headers
 CDEF = header_cdef(("fixmath.h",))[0]
@@ -55,22 +54,6 @@ I32 = st.integers(I32_MIN, I32_MAX)
 # --------------------------------------------------------------------------------------------
 # Tool policy and library loading
 # --------------------------------------------------------------------------------------------
-def _in_ci() -> bool:
-    return os.environ.get("CI", "").lower() == "true"
-
-
-def _missing(reason: str) -> NoReturn:
-    """Skip on a developer machine, fail in CI (CI=true) where the tools must be installed."""
-    if _in_ci():
-        pytest.fail(f"{reason} (CI=true: run tools/install_ci_deps.sh)")
-    pytest.skip(reason)
-
-
-def require_tool(tool: str) -> None:
-    if shutil.which(tool) is None:
-        _missing(f"`{tool}` not on PATH (Debian packages: see tools/install_ci_deps.sh)")
-
-
 @cache
 def _load() -> Any:
     import cffi
@@ -84,7 +67,7 @@ def lib() -> Any:
     try:
         return _load()[1]
     except MissingToolError as exc:
-        _missing(str(exc))
+        missing(str(exc))
 
 
 def ffi() -> Any:
@@ -516,7 +499,7 @@ def _make(target: str, *variables: str) -> subprocess.CompletedProcess[str]:
     try:
         return run_make(target, *variables, check=False)
     except MissingToolError as exc:
-        _missing(str(exc))
+        missing(str(exc))
 
 
 def test_c_tests_under_sanitizers() -> None:

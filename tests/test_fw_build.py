@@ -24,11 +24,11 @@ from typing import Any
 import pytest
 import sil_support as sup
 
-from ecu_emulator import firmware_build
-from ecu_emulator.bench import run_closed_loop
+from ecu_emulator.bench.no_bus import run_closed_loop
 from ecu_emulator.cli import main
 from ecu_emulator.config import DEFAULT, PRINTED
-from ecu_emulator.fw_config import FIELDS, FwConfigError, build_config, flatten
+from ecu_emulator.ecu.sil import build as firmware_build
+from ecu_emulator.ecu.sil.fw_config import FIELDS, FwConfigError, build_config, flatten
 from ecu_emulator.scenario import BUILTIN
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -74,7 +74,8 @@ def test_generator_fields_are_the_c_struct() -> None:
 
 def test_abi_sizes_and_config_version() -> None:
     fw = sup.firmware()
-    from ecu_emulator.sil import ABI_STRUCTS, new_config
+    from ecu_emulator.ecu.sil.ffi import ABI_STRUCTS
+    from ecu_emulator.ecu.sil.task import new_config
 
     for i, name in enumerate(ABI_STRUCTS):
         assert fw.lib.ecu_abi_size(i) == fw.ffi.sizeof(name)
@@ -112,7 +113,7 @@ def test_unrepresentable_parameters_are_named() -> None:
 
 
 def test_cnismc_is_refused_by_the_sil_and_defaults_to_mil(capsys: pytest.CaptureFixture[str]) -> None:
-    from ecu_emulator.sil import SilEcu, SilUnsupportedError
+    from ecu_emulator.ecu.sil.task import SilEcu, SilUnsupportedError
 
     with pytest.raises(SilUnsupportedError, match="mil"):
         SilEcu(DEFAULT, "PABESO", "CNISMC")
@@ -136,7 +137,7 @@ def test_missing_compiler_is_named(monkeypatch: pytest.MonkeyPatch, capsys: pyte
     with pytest.raises(firmware_build.MissingToolError, match="cc or gcc"):
         firmware_build.find_c_compiler()
 
-    import ecu_emulator.sil as sil
+    import ecu_emulator.ecu.sil.task as sil
 
     def no_cc() -> Any:
         raise firmware_build.MissingToolError("cc or gcc", "install a C99 compiler")

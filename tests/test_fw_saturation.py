@@ -19,8 +19,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from ecu_emulator.config import DEFAULT
-from ecu_emulator.firmware_build import FIRMWARE_DIR
-from ecu_emulator.fw_config import build_config
+from ecu_emulator.ecu.sil.build import FIRMWARE_DIR
+from ecu_emulator.ecu.sil.fw_config import build_config
 
 I32 = st.integers(-(2**31), 2**31 - 1)
 F_XL, F_PP, F_PR, F_BARRIER, F_U_SAT, F_GAMMA0 = 0x1, 0x2, 0x4, 0x8, 0x10, 0x20
@@ -31,7 +31,7 @@ class Ecu:
     """One ECU task instance of the default configuration, stepped with raw inputs."""
 
     def __init__(self, z0: tuple[int, int, int, int] = (0, 0, 0, 0), controller: str = "DBLF-CFBC") -> None:
-        from ecu_emulator.sil import new_config
+        from ecu_emulator.ecu.sil.task import new_config
 
         self.fw = sup.firmware()
         ffi, lib = self.fw.ffi, self.fw.lib
@@ -136,8 +136,8 @@ def test_any_int32_input_gives_a_bounded_output(steps: list[tuple[int, ...]], z0
 
 
 def test_sil_boundary_saturates_non_finite_and_huge_values() -> None:
-    from ecu_emulator.reference.controllers import Reference
-    from ecu_emulator.sil import SilEcu
+    from ecu_emulator.ecu.interface import Reference
+    from ecu_emulator.ecu.sil.task import SilEcu
     from plant_sim.sensors import Measurement
 
     sup.firmware()

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from ecu_emulator.config import DEFAULT, PRINTED, ParamSet
-from ecu_emulator.reference.observers import PABESO, error_matrix, gains, sampled_error_transition
+from ecu_emulator.ecu.mil.observers import PABESO, error_matrix, gains, sampled_error_transition
 from plant_sim.params import PlantParams
 from plant_sim.sensors import Measurement
 from plant_sim.third_order import ThirdOrderModel

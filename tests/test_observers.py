@@ -9,7 +9,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from ecu_emulator.config import DEFAULT
-from ecu_emulator.reference.observers import PABESO, SESO, VBESO, gains, make_observer, pabeso_bandwidth
+from ecu_emulator.ecu.mil.observers import PABESO, SESO, VBESO, gains, make_observer, pabeso_bandwidth
 from plant_sim.params import PlantParams
 from plant_sim.sensors import Measurement
 from plant_sim.third_order import ThirdOrderModel
@@ -90,7 +90,7 @@ def test_observer_converges_to_constant_disturbance_at_its_slowest_pole() -> Non
     """Open loop on the exact model with d_ext = 5: z4 -> 5, e4 decays like exp(lambda_slow t)."""
     import numpy as np
 
-    from ecu_emulator.reference.observers import error_matrix
+    from ecu_emulator.ecu.mil.observers import error_matrix
 
     obs = PABESO(OP, P, T)
     x = 0.0

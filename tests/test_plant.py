@@ -10,7 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from ecu_emulator.bench import run_closed_loop
+from ecu_emulator.bench.no_bus import run_closed_loop
 from ecu_emulator.config import DEFAULT
 from ecu_emulator.scenario import BUILTIN
 from plant_sim.disturbance import Disturbances, Noise, Sine, Step, paper_compound, paper_step

@@ -24,7 +24,7 @@ import numpy as np
 import pytest
 import sil_support as sup
 
-from ecu_emulator.bench import run_closed_loop
+from ecu_emulator.bench.no_bus import run_closed_loop
 from ecu_emulator.config import DEFAULT
 from ecu_emulator.scenario import BUILTIN
 

@@ -4,7 +4,7 @@
     python tools/gen_fw_config.py          # write firmware/src/aseha_config_default.c
     python tools/gen_fw_config.py --check  # exit 1 with a unified diff if the committed file is stale
 
-The values come from ``ecu_emulator.fw_config.build_config(DEFAULT, "PABESO", "DBLF-CFBC")``, the
+The values come from ``ecu_emulator.ecu.sil.fw_config.build_config(DEFAULT, "PABESO", "DBLF-CFBC")``, the
 same conversion the SIL uses at run time for any parameter set (so Python and C cannot drift).
 Every value is an integer in the Q format written beside it (and beside the field in
 firmware/src/aseha_config.h); the comment gives the value it represents.
@@ -21,7 +21,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from ecu_emulator.config import DEFAULT  # noqa: E402
-from ecu_emulator.fw_config import build_config, to_c_initializer  # noqa: E402
+from ecu_emulator.ecu.sil.fw_config import build_config, to_c_initializer  # noqa: E402
 
 OUT = ROOT / "firmware" / "src" / "aseha_config_default.c"
 

@@ -219,6 +219,14 @@ def resolution(name: str, signal: str) -> float:
     return float(message(name).get_signal_by_name(signal).scale)
 
 
+def signal_maximum(name: str, signal: str) -> float:
+    """The DBC maximum of a signal, in its physical unit."""
+    hi = message(name).get_signal_by_name(signal).maximum
+    if hi is None:
+        raise CodecError(f"{name}.{signal} has no maximum in the DBC")
+    return float(hi)
+
+
 # --------------------------------------------------------------------------- E2E Profile 2
 
 

@@ -3,8 +3,9 @@
 ``Scheduler`` is a heap of timed callbacks; ties are broken by priority, then insertion order, so a
 run is a pure function of its inputs. ``CanMedium`` models one classic-CAN bus: frames wait in a
 transmit queue, the lowest identifier wins arbitration when the bus is idle, a frame occupies the
-bus for its exact bit length at the bitrate (real stuff bits, ``codec.frame_bits``), and at the
-end of transmission it really passes through python-can: sent on the sender's ``can.BusABC`` and
+bus for its exact bit length at the bitrate (real stuff bits, ``codec.frame_bits``; ``timing``
+``worst``: worst-case stuffing; ``ideal``: no time at all, the bus load still counted at the
+bitrate), and at the end of transmission it really passes through python-can: sent on the sender's ``can.BusABC`` and
 read back on every other node's ``can.BusABC`` (``virtual`` interface by default). Each received
 frame then waits in a per-stream delivery queue for its extra latency (0 by default) before the
 receiving node sees it.
@@ -21,6 +22,8 @@ from dataclasses import dataclass, field
 import can
 
 from ecu_emulator.canbus.codec import frame_bits, frame_bits_worst_case
+from ecu_emulator.canbus.medium import FrameHandler
+from ecu_emulator.options import TIMINGS, Timing, choice
 
 Action = Callable[[int], None]
 
@@ -84,7 +87,7 @@ def open_bus(interface: str, channel: str) -> can.BusABC:
         if interface == "socketcan":
             hint = (
                 f" -- create it with: sudo modprobe vcan && sudo ip link add dev {channel} type vcan && "
-                f"sudo ip link set up {channel} (this machine's kernel may lack CAN: see DESIGN.md s. 4)"
+                f"sudo ip link set up {channel} (a kernel without CAN cannot: see docs/machines.md)"
             )
         elif interface == "remote":
             hint = (
@@ -94,7 +97,22 @@ def open_bus(interface: str, channel: str) -> can.BusABC:
         raise BusUnavailableError(f"cannot open CAN bus {interface}:{channel}: {exc}{hint}") from exc
 
 
-def _deliver(handler: Callable[[int, can.Message, int], None], msg: can.Message, sof_us: int, t_us: int) -> None:
+def frame_bits_on_wire(timing: Timing, frame_id: int, data: bytes) -> int:
+    """Bits a frame occupies the bus for: exact stuffing, or worst-case stuffing for ``worst``
+    (``ideal`` counts exact bits for the load, but takes no time: see ``frame_duration_us``)."""
+    if timing == "worst":
+        return frame_bits_worst_case(len(data))
+    return frame_bits(frame_id, data)
+
+
+def frame_duration_us(timing: Timing, frame_id: int, data: bytes, bitrate: int) -> int:
+    """Integer microseconds (floor) a frame takes on the wire; 0 for ``ideal``."""
+    if timing == "ideal":
+        return 0
+    return frame_bits_on_wire(timing, frame_id, data) * 1_000_000 // bitrate
+
+
+def _deliver(handler: FrameHandler, msg: can.Message, sof_us: int, t_us: int) -> None:
     handler(t_us, msg, sof_us)
 
 
@@ -108,16 +126,14 @@ class CanMedium:
         timing: str = "exact",
         recv_timeout_s: float = 0.0,
     ) -> None:
-        if timing not in ("exact", "worst"):
-            raise ValueError(f"timing must be 'exact' or 'worst', got {timing!r}")
         self.sched = sched
         self.interface = interface
         self.channel = channel
         self.bitrate = bitrate
-        self.timing = timing
+        self.timing: Timing = choice("timing", timing, TIMINGS)
         self.recv_timeout_s = recv_timeout_s
         self.ports: dict[str, can.BusABC] = {}
-        self.handlers: dict[str, Callable[[int, can.Message, int], None]] = {}
+        self.handlers: dict[str, FrameHandler] = {}
         self.latency_us: dict[tuple[str, int], int] = {}  # (receiver, id) -> extra delay
         self.listeners: list[can.Listener] = []
         self._pending: list[tuple[int, int, Frame]] = []  # (id, seq, frame): arbitration order
@@ -125,7 +141,7 @@ class CanMedium:
         self._busy = False  # a frame is on the wire or an arbitration is scheduled
         self.stats = BusStats()
 
-    def attach(self, node: str, on_frame: Callable[[int, can.Message, int], None]) -> None:
+    def attach(self, node: str, on_frame: FrameHandler) -> None:
         """``on_frame(t_us, msg, sof_us)``: delivery time, the frame, its start-of-frame time."""
         self.ports[node] = open_bus(self.interface, self.channel)
         self.handlers[node] = on_frame
@@ -143,11 +159,6 @@ class CanMedium:
             self._busy = True
             self.sched.at(self.sched.now_us, self._arbitrate, PRIO_ARB)
 
-    def _bits(self, f: Frame) -> int:
-        if self.timing == "worst":
-            return frame_bits_worst_case(len(f.data))
-        return frame_bits(f.arbitration_id, f.data)
-
     def _arbitrate(self, t_us: int) -> None:
         """The bus is idle: the pending frame with the lowest identifier wins and is transmitted."""
         if not self._pending:
@@ -155,8 +166,8 @@ class CanMedium:
             return
         _, _, f = heapq.heappop(self._pending)
         self.stats.max_wait_us = max(self.stats.max_wait_us, t_us - f.queued_us)
-        bits = self._bits(f)
-        dur = bits * 1_000_000 // self.bitrate  # integer us, floor
+        bits = frame_bits_on_wire(self.timing, f.arbitration_id, f.data)
+        dur = frame_duration_us(self.timing, f.arbitration_id, f.data, self.bitrate)
         self.stats.busy_us += bits * 1e6 / self.bitrate
         self.sched.at(t_us + dur, functools.partial(self._finish, f=f, sof_us=t_us), PRIO_BUS)
 

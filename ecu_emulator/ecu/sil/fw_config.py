@@ -2,7 +2,7 @@
 
 One conversion for both uses, so Python and C cannot drift:
 - ``tools/gen_fw_config.py`` writes the default set as C (``firmware/src/aseha_config_default.c``);
-- ``ecu_emulator.sil`` fills the same struct at run time through cffi for any ParamSet.
+- ``ecu.sil.task`` fills the same struct at run time through cffi for any ParamSet.
 
 ``build_config`` returns a nested dict whose keys are exactly the struct's fields (a test checks
 them against the header); every leaf is an ``int`` that fits its C type. Each field's Q format and
@@ -10,7 +10,7 @@ meaning are in ``FIELDS`` (and beside the field in the header). A parameter set 
 not fit the formats raises ``FwConfigError`` naming the field and the admissible range, rather
 than wrapping or silently clipping.
 
-The command-filter and compensator coefficients come from ``reference/filters.py`` itself
+The command-filter and compensator coefficients come from ``ecu/filters.py`` itself
 (``CommandFilter``, ``Compensator``): the firmware stores the reference's own discretization
 (predictive first-order hold by default), only rescaled to the coordinates (chi1, chi2/wn).
 """
@@ -22,7 +22,7 @@ from collections.abc import Callable
 from typing import Any
 
 from ecu_emulator.config import ConfigError, ParamSet
-from ecu_emulator.reference.filters import CommandFilter, Compensator
+from ecu_emulator.ecu.filters import CommandFilter, Compensator
 from plant_sim.params import PlantParams
 
 CONFIG_VERSION = 1

@@ -9,13 +9,14 @@ from pathlib import Path
 
 import can
 
-from ecu_emulator.bench import reference
+from ecu_emulator.bench.common import reference
+from ecu_emulator.bench.ecu_node import EcuNode
 from ecu_emulator.canbus import codec
-from ecu_emulator.canbus.vtime import PRIO_DELIVER, Scheduler
+from ecu_emulator.canbus.medium import FrameHandler
+from ecu_emulator.canbus.vtime import PRIO_DELIVER, Scheduler, frame_duration_us
 from ecu_emulator.config import ParamSet
-from ecu_emulator.ecu_algorithm import make_ecu
-from ecu_emulator.ecu_can_layer import make_can_layer
-from ecu_emulator.ecu_node import EcuNode
+from ecu_emulator.ecu.factory import make_can_layer, make_ecu
+from ecu_emulator.options import TIMINGS, choice
 from ecu_emulator.scenario import Scenario
 
 _SENSORS = codec.message(codec.PLANT_SENSORS).frame_id
@@ -27,14 +28,15 @@ def _deliver(node: EcuNode, msg: can.Message, sof_us: int, t_us: int) -> None:
 
 
 class _CaptureMedium:
-    """Stands in for the bus: the ECU's transmissions are collected, nothing is re-sent."""
+    """Stands in for the bus (a ``canbus.medium.Medium``): the ECU's transmissions are collected,
+    nothing is re-sent."""
 
     def __init__(self, bitrate: int) -> None:
         self.bitrate = bitrate
         self.sent: list[tuple[int, int, bytes]] = []
         self.sched: Scheduler | None = None
 
-    def attach(self, node: str, on_frame: object) -> None:
+    def attach(self, node: str, on_frame: FrameHandler) -> None:
         pass
 
     def transmit(self, sender: str, arbitration_id: int, data: bytes) -> None:
@@ -67,6 +69,7 @@ def replay(
     timing: str = "exact",
     bitrate: int = codec.BITRATE,
 ) -> ReplayResult:
+    tm = choice("timing", timing, TIMINGS)
     if not log.is_file():
         raise FileNotFoundError(f"no such log file: {log}")
     msgs = [m for m in can.LogReader(str(log)) if not m.is_error_frame]
@@ -78,7 +81,7 @@ def replay(
     medium = _CaptureMedium(bitrate)
     medium.sched = sched
     algo = make_ecu(backend, ps, observer, controller)
-    node = EcuNode(sched, medium, algo, lambda t: reference(sc, t), can_layer=make_can_layer(backend))  # type: ignore[arg-type]
+    node = EcuNode(sched, medium, algo, lambda t: reference(sc, t), can_layer=make_can_layer(backend))
     recorded: list[bytes] = []
     n_sensors = 0
     for m in msgs:
@@ -86,7 +89,7 @@ def replay(
         if m.arbitration_id == _SENSORS:
             n_sensors += 1
             data = bytes(m.data)
-            dur = 0 if timing == "ideal" else codec.frame_bits(_SENSORS, data) * 1_000_000 // bitrate
+            dur = frame_duration_us(tm, _SENSORS, data, bitrate)
             sched.at(t_us, functools.partial(_deliver, node, m, t_us - dur), PRIO_DELIVER)
         elif m.arbitration_id == _VALVE:
             recorded.append(bytes(m.data))

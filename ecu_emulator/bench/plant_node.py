@@ -1,17 +1,19 @@
 """The plant's CAN node: samples the sensors every period and publishes ``PlantSensors``; applies each
 accepted ``ValveCommand`` from its arrival time on (zero-order hold); rejects and counts malformed or
-E2E-failing commands, which are never applied."""
+E2E-failing commands, which are never applied. The plant itself (``plant_sim``) knows nothing of CAN."""
 
 from __future__ import annotations
 
 import math
 from collections import Counter
 from collections.abc import Callable
+from dataclasses import dataclass, field
 
 import can
 
 from ecu_emulator.canbus import codec
-from ecu_emulator.canbus.vtime import CanMedium, Scheduler
+from ecu_emulator.canbus.medium import Medium
+from ecu_emulator.canbus.vtime import Scheduler
 from plant_sim.plant import Plant
 from plant_sim.sensors import Measurement, Sensors
 
@@ -21,11 +23,24 @@ _KNOWN_IDS = {m.frame_id for m in codec.DB.messages}
 _APPLY_MODES = (int(codec.EcuMode.RUN), int(codec.EcuMode.DEGRADED))
 
 
+@dataclass(slots=True)
+class PlantCounters:
+    tx: int = 0  # PlantSensors frames sent
+    rx: int = 0  # frames checked (ValveCommand and unknown ids)
+    applied: int = 0  # commands applied
+    lost: int = 0  # commands lost before accepted ones (E2E counter gaps)
+    rejected_by: Counter[codec.RxStatus] = field(default_factory=Counter)  # why a frame was refused
+
+    @property
+    def rejected(self) -> int:
+        return sum(self.rejected_by.values())
+
+
 class PlantNode:
     def __init__(
         self,
         sched: Scheduler,
-        medium: CanMedium,
+        medium: Medium,
         plant: Plant,
         sensors: Sensors,
         u0: float,
@@ -42,7 +57,7 @@ class PlantNode:
         self.t_us = 0  # the plant is integrated up to here
         self.rx = codec.Receiver()
         self.tx = codec.E2ESender(codec.PLANT_SENSORS)
-        self.counts: Counter[str] = Counter()
+        self.counters = PlantCounters()
         self.last_sensor_counter = 0
         medium.attach(NAME, self.on_frame)
         sched.at(phase_us, self._sample)
@@ -62,7 +77,7 @@ class PlantNode:
         m = self.sensors.sample(s[0], s[2], s[3])
         data = self.tx.encode({"x_L": m.x_L, "P_p": m.P_p, "P_r": m.P_r}, saturate=True)
         self.medium.transmit(NAME, codec.message(codec.PLANT_SENSORS).frame_id, data)
-        self.counts["plant_tx"] += 1
+        self.counters.tx += 1
         if self.on_sample is not None:
             self.on_sample(t_us, m, self.u)
         self.sched.at(t_us + self.period_us, self._sample)
@@ -71,16 +86,16 @@ class PlantNode:
         fid = msg.arbitration_id
         if fid in _KNOWN_IDS and fid != _VALVE_ID:
             return  # status frames are for other listeners
-        self.counts["plant_rx"] += 1
+        c = self.counters
+        c.rx += 1
         f = self.rx.decode(fid, bytes(msg.data))
         if not f.accepted:
-            self.counts["rejected"] += 1
-            self.counts[f"rejected_{f.status.value}"] += 1
+            c.rejected_by[f.status] += 1
             return
         self.advance_to(t_us)
         if int(f.signals["mode"]) in _APPLY_MODES:
             self.u = float(f.signals["u"])
         else:
             self.u = 0.0
-        self.counts["applied"] += 1
-        self.counts["lost"] += f.lost
+        c.applied += 1
+        c.lost += f.lost

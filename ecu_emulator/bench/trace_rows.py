@@ -9,8 +9,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from ecu_emulator.ecu_algorithm import EcuOutput
-from ecu_emulator.metrics import Trace
+from ecu_emulator.ecu.interface import EcuOutput
+from ecu_emulator.report.metrics import Trace
 
 _COL = {c: i for i, c in enumerate(Trace.COLUMNS)}
 _K, _Z1, _W, _WD, _PL, _CL = _COL["k"], _COL["z1"], _COL["w"], _COL["w_d"], _COL["P_L"], _COL["clamped"]

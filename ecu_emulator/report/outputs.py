@@ -9,8 +9,8 @@ from typing import Any
 
 import numpy as np
 
-from ecu_emulator.bench import RunResult
-from ecu_emulator.metrics import Trace
+from ecu_emulator.bench.common import RunResult
+from ecu_emulator.report.metrics import Trace
 
 
 def json_safe(v: Any) -> Any:
@@ -50,7 +50,7 @@ def read_trace(path: Path) -> Trace:
 
 
 def write_run(r: RunResult, out: Path) -> dict[str, Path]:
-    from ecu_emulator.plots import run_overview
+    from ecu_emulator.report.plots import run_overview
 
     out.mkdir(parents=True, exist_ok=True)
     paths = {"metrics": out / "metrics.json", "trace": out / "trace.csv", "plot": out / "overview.png"}

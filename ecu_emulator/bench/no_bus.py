@@ -1,6 +1,6 @@
 """The closed-loop bench with ideal sampling (no bus): plant + sensors + the ECU task.
 
-At each ECU tick k (t = kT): sample the sensors, run the ECU task (``ecu_algorithm``: model terms,
+At each ECU tick k (t = kT): sample the sensors, run the ECU task (``ecu.interface.EcuAlgorithm``: model terms,
 observer, controller, observer propagation) on the measurement, and apply u_k to the plant
 (zero-order hold). The plant integrates with ``scenario.plant_substeps`` RK4 steps per period.
 """
@@ -10,58 +10,17 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
-from typing import Any
 
+from ecu_emulator.bench.common import RunResult, initial_state, reference, true_d_ext
+from ecu_emulator.bench.trace_rows import new_row, set_ecu, to_trace
 from ecu_emulator.config import ParamSet
-from ecu_emulator.ecu_algorithm import make_ecu
-from ecu_emulator.metrics import Trace, compute
-from ecu_emulator.reference.controllers import Reference
+from ecu_emulator.ecu.factory import make_ecu
+from ecu_emulator.report.metrics import compute
 from ecu_emulator.scenario import Scenario
-from ecu_emulator.trace_rows import new_row, set_ecu, to_trace
 from plant_sim.params import PlantParams
-from plant_sim.plant import Plant, PlantLimitError, equilibrium_state
+from plant_sim.plant import Plant, PlantLimitError
 from plant_sim.sensors import Sensors
 from plant_sim.third_order import ThirdOrderModel
-
-
-def reference(sc: Scenario, t: float) -> Reference:
-    A, w = sc.ref_amplitude, 2.0 * math.pi * sc.ref_freq_hz
-    s, c = math.sin(w * t), math.cos(w * t)
-    return Reference(A * s, A * w * c, -A * w * w * s, -A * w * w * w * c)
-
-
-@dataclass
-class RunResult:
-    scenario: str
-    observer: str
-    controller: str
-    params: str
-    trace: Trace
-    metrics: dict[str, float]
-    diverged: str | None  # why the run stopped early, None if it completed
-    backend: str = "mil"
-    extra: dict[str, Any] = field(default_factory=dict)  # bus figures etc. (added to the summary)
-
-
-def true_d_ext(
-    plant: Plant, model: ThirdOrderModel, t: float, s: list[float], u_cmd: float, rate: tuple[float, ...]
-) -> tuple[float, float]:
-    """(acceleration, d_ext): the plant's jerk minus what the ECU's nominal eq. 6 model predicts from
-    the true state and the applied current, i.e. the disturbance the observer has to estimate."""
-    p = plant.p
-    acc = rate[1]
-    jerk = plant.jerk_from_rate(t, rate)
-    tt = model.terms(s[0], s[2], s[3])
-    u = s[4] if p.tau_sv > 0.0 else min(max(u_cmd, -p.u_max), p.u_max)
-    return acc, jerk - (tt.alpha_h * s[1] + tt.beta_h * acc + tt.gamma(u) * u + tt.d_phy)
-
-
-def initial_state(sc: Scenario) -> list[float]:
-    r = reference(sc, 0.0)
-    if sc.start == "trajectory":
-        return equilibrium_state(sc.plant, r.x, r.v, r.a)
-    return equilibrium_state(sc.plant, r.x, 0.0, 0.0)
 
 
 def run_closed_loop(

@@ -1,11 +1,9 @@
 """SIL: the fixed-point firmware (firmware/src) built for the host and run through cffi.
 
-``SilEcu`` implements the ``EcuAlgorithm`` protocol of ``ecu_algorithm.py`` with the C ECU task
-(``ecu_step`` of firmware/src/ecu.c). The host library is built on first use by
-``ecu_emulator.firmware_build.build_host_library()`` (make, cached, rebuilt when a source changes)
-and loaded in cffi ABI mode; the cdef is read from the firmware's own public headers, and the
-struct sizes are checked against the library (``ecu_abi_size``), so the Python view of the
-structs cannot silently disagree with the C one.
+``SilEcu`` implements the ``EcuAlgorithm`` protocol of ``ecu.interface`` with the C ECU task
+(``ecu_step`` of firmware/src/ecu.c). The host library is built on first use (``ecu.sil.build``:
+make, cached, rebuilt when a source changes) and bound by ``ecu.sil.ffi.load_firmware()``, the
+loader the CAN layer shares.
 
 The conversion SI <-> fixed point at the boundary is the sensor / CAN quantization, not part of
 the firmware: x_L is rounded to 1 nm, the pressures to 1 Pa (the ECU input formats: CAN carries
@@ -19,36 +17,14 @@ ABLF (CNISMC has no firmware implementation: run it with the MIL backend).
 from __future__ import annotations
 
 import math
-import re
-import shutil
-import tempfile
-import threading
-from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 from ecu_emulator.config import ParamSet
-from ecu_emulator.ecu_algorithm import EcuOutput
-from ecu_emulator.firmware_build import FIRMWARE_DIR, build_host_library
-from ecu_emulator.fw_config import CONTROLLERS, LAWS, build_config
-from ecu_emulator.reference.controllers import Reference
+from ecu_emulator.ecu.interface import EcuOutput, Reference
+from ecu_emulator.ecu.sil.ffi import Firmware, load_firmware
+from ecu_emulator.ecu.sil.fw_config import CONTROLLERS, LAWS, build_config
 from plant_sim.params import PlantParams
 from plant_sim.sensors import Measurement
-
-SRC = FIRMWARE_DIR / "src"
-PUBLIC_HEADERS = ("aseha_config.h", "aseha_model.h", "pabeso.h", "dblf_cfbc.h", "ecu.h")
-ABI_STRUCTS = (
-    "aseha_config_t",
-    "ecu_t",
-    "ecu_in_t",
-    "ecu_out_t",
-    "aseha_terms_t",
-    "pabeso_t",
-    "pabeso_est_t",
-    "dblf_cfbc_t",
-    "dblf_out_t",
-    "dblf_in_t",
-)
 
 # Q formats of the ECU I/O (ecu.h)
 Q_X, Q_V, Q_A, Q_J = 31, 29, 22, 20
@@ -80,68 +56,6 @@ def q(value: float, frac: int) -> int:
 
 def sat_round(value: float) -> int:
     return q(value, 0)
-
-
-def _strip_comments(text: str) -> str:
-    text = re.sub(r"/\*.*?\*/", " ", text, flags=re.DOTALL)
-    return re.sub(r"//[^\n]*", " ", text)
-
-
-def header_cdef(headers: tuple[str, ...] = PUBLIC_HEADERS) -> tuple[str, dict[str, int]]:
-    """The declarations of the public headers for cffi, and their integer #defines."""
-    decls: list[str] = []
-    macros: dict[str, int] = {}
-    for name in headers:
-        text = _strip_comments((SRC / name).read_text())
-        for line in text.splitlines():
-            s = line.strip()
-            if s.startswith("#"):
-                m = re.match(r"#define\s+(\w+)\s+\(?\s*(?:\(\w+\))?\s*(-?(?:0x[0-9A-Fa-f]+|\d+))[Uu]?\s*\)?\s*$", s)
-                if m:
-                    macros[m.group(1)] = int(m.group(2), 0)
-                continue
-            # cffi's ABI mode reads a global only if it is not declared const
-            decls.append(line.replace("extern const ", "extern "))
-    return "\n".join(decls), macros
-
-
-@dataclass(frozen=True)
-class Firmware:
-    ffi: Any
-    lib: Any
-    macros: dict[str, int]
-    path: Path
-
-
-_lock = threading.Lock()
-_loaded: dict[int, Firmware] = {}
-
-
-def load_firmware() -> Firmware:
-    """Build (if needed) and load the host library; one cffi handle per build of the library."""
-    from cffi import FFI
-
-    path = build_host_library()
-    stamp = path.stat().st_mtime_ns
-    with _lock:
-        fw = _loaded.get(stamp)
-        if fw is not None:
-            return fw
-        # dlopen caches by path: load each build from its own copy so a rebuild takes effect
-        tmp = Path(tempfile.mkdtemp(prefix="aseha-sil-"))
-        copy = tmp / f"libaseha_fw-{stamp}.so"
-        shutil.copyfile(path, copy)
-        ffi = FFI()
-        cdef, macros = header_cdef()
-        ffi.cdef(cdef)
-        lib = ffi.dlopen(str(copy))
-        for i, name in enumerate(ABI_STRUCTS):
-            c_size, py_size = int(lib.ecu_abi_size(i)), ffi.sizeof(name)
-            if c_size != py_size:
-                raise RuntimeError(f"firmware ABI mismatch: sizeof({name}) is {c_size} in C, {py_size} in cffi")
-        fw = Firmware(ffi, lib, macros, copy)
-        _loaded[stamp] = fw
-        return fw
 
 
 def fill_struct(target: Any, values: dict[str, Any]) -> None:
@@ -178,9 +92,16 @@ def check_supported(observer: str, controller: str) -> tuple[str, str]:
 class SilEcu:
     """The firmware's ECU task behind the ``EcuAlgorithm`` protocol (SI floats in and out)."""
 
-    def __init__(self, ps: ParamSet, observer: str, controller: str, nominal: PlantParams | None = None) -> None:
+    def __init__(
+        self,
+        ps: ParamSet,
+        observer: str,
+        controller: str,
+        nominal: PlantParams | None = None,
+        fw: Firmware | None = None,
+    ) -> None:
         self.observer, self.controller = check_supported(observer, controller)
-        self.fw = load_firmware()
+        self.fw = fw if fw is not None else load_firmware()
         self.T = ps.ecu.T
         self.cfg = new_config(self.fw, build_config(ps, self.observer, self.controller, nominal))
         ffi = self.fw.ffi

@@ -2,8 +2,9 @@
 
 ``build_host_library()`` runs ``make -C firmware host`` (which compiles every
 ``firmware/src/*.c`` into ``firmware/build/host/libaseha_fw.so``) at most once per process,
-and again only if a firmware source or the Makefile changed since (mtime check).  Load the
-result with ``cffi.FFI().dlopen(str(path))``.
+and again only if a firmware source or the Makefile changed since (mtime check).  The result
+is loaded by ``ecu.sil.ffi.load_firmware()``, the one cffi loader of the SIL.
+``firmware_dir`` points every function at another copy of the firmware tree (tests use it).
 
 A missing ``make`` or C compiler raises :class:`MissingToolError` naming the tool; a failing
 build raises :class:`FirmwareBuildError` with make's output.
@@ -19,13 +20,14 @@ import threading
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[3]
 FIRMWARE_DIR = ROOT / "firmware"
-HOST_LIBRARY = FIRMWARE_DIR / "build" / "host" / "libaseha_fw.so"
+HOST_LIBRARY_REL = Path("build") / "host" / "libaseha_fw.so"
+HOST_LIBRARY = FIRMWARE_DIR / HOST_LIBRARY_REL
 
 _COMPILERS = ("cc", "gcc")
 _lock = threading.Lock()
-_built_at: float | None = None
+_built_at: dict[Path, float] = {}
 
 
 class FirmwareBuildError(RuntimeError):
@@ -59,12 +61,14 @@ def find_make() -> str:
     return make
 
 
-def run_make(target: str, *variables: str, check: bool = True) -> subprocess.CompletedProcess[str]:
+def run_make(
+    target: str, *variables: str, check: bool = True, firmware_dir: Path = FIRMWARE_DIR
+) -> subprocess.CompletedProcess[str]:
     """Run ``make -C firmware TARGET [VAR=value ...]`` and return the completed process.
 
     With ``check`` a non-zero exit raises FirmwareBuildError carrying make's output.
     """
-    cmd: Sequence[str] = [find_make(), "-C", str(FIRMWARE_DIR), target, *variables]
+    cmd: Sequence[str] = [find_make(), "-C", str(firmware_dir), target, *variables]
     proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
     if check and proc.returncode != 0:
         raise FirmwareBuildError(
@@ -74,15 +78,15 @@ def run_make(target: str, *variables: str, check: bool = True) -> subprocess.Com
     return proc
 
 
-def _newest_input_mtime() -> float:
-    paths = [FIRMWARE_DIR / "Makefile", *sorted((FIRMWARE_DIR / "src").glob("*.[ch]"))]
+def _newest_input_mtime(firmware_dir: Path) -> float:
+    paths = [firmware_dir / "Makefile", *sorted((firmware_dir / "src").glob("*.[ch]"))]
     return max(p.stat().st_mtime for p in paths if p.exists())
 
 
 @contextlib.contextmanager
-def _build_lock() -> Iterator[None]:
+def _build_lock(firmware_dir: Path) -> Iterator[None]:
     """Serialize builds across processes (e.g. pytest-xdist workers) where flock exists."""
-    lock_path = FIRMWARE_DIR / "build" / ".host-build.lock"
+    lock_path = firmware_dir / "build" / ".host-build.lock"
     lock_path.parent.mkdir(parents=True, exist_ok=True)
     with lock_path.open("w") as fh:
         try:
@@ -97,21 +101,23 @@ def _build_lock() -> Iterator[None]:
             fcntl.flock(fh.fileno(), fcntl.LOCK_UN)
 
 
-def build_host_library(force: bool = False) -> Path:
+def build_host_library(force: bool = False, firmware_dir: Path = FIRMWARE_DIR) -> Path:
     """Build ``firmware/build/host/libaseha_fw.so`` if needed and return its path.
 
     make runs once per process (and again when a source is newer than the last build, or
     with ``force``); make's own dependency tracking keeps repeated runs cheap.
     """
-    global _built_at
+    fw_dir = firmware_dir.resolve()
+    lib = fw_dir / HOST_LIBRARY_REL
     with _lock:
-        fresh = _built_at is not None and HOST_LIBRARY.exists() and _newest_input_mtime() <= _built_at
+        built = _built_at.get(fw_dir)
+        fresh = built is not None and lib.exists() and _newest_input_mtime(fw_dir) <= built
         if fresh and not force:
-            return HOST_LIBRARY
+            return lib
         cc = find_c_compiler()
-        with _build_lock():
-            run_make("host", f"CC={cc}")
-        if not HOST_LIBRARY.exists():
-            raise FirmwareBuildError(f"make host succeeded but {HOST_LIBRARY} does not exist")
-        _built_at = HOST_LIBRARY.stat().st_mtime
-        return HOST_LIBRARY
+        with _build_lock(fw_dir):
+            run_make("host", f"CC={cc}", firmware_dir=fw_dir)
+        if not lib.exists():
+            raise FirmwareBuildError(f"make host succeeded but {lib} does not exist")
+        _built_at[fw_dir] = lib.stat().st_mtime
+        return lib

@@ -10,7 +10,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
-from ecu_emulator.metrics import Trace
+from ecu_emulator.report.metrics import Trace
 
 
 def run_overview(tr: Trace, title: str, path: Path) -> None:

@@ -12,22 +12,13 @@ from dataclasses import dataclass
 from typing import Protocol
 
 from ecu_emulator.config import ControllerParams
-from ecu_emulator.reference.filters import CommandFilter, Compensator
-from ecu_emulator.reference.observers import Estimate
+from ecu_emulator.ecu.filters import CommandFilter, Compensator
+from ecu_emulator.ecu.interface import Reference
+from ecu_emulator.ecu.mil.observers import Estimate
 from plant_sim.sensors import Measurement
 from plant_sim.third_order import ModelTerms
 
 HALF_PI = 0.5 * math.pi
-
-
-@dataclass(frozen=True, slots=True)
-class Reference:
-    """x_d and its first three time derivatives (Assumption 3)."""
-
-    x: float
-    v: float
-    a: float
-    j: float
 
 
 @dataclass(frozen=True, slots=True)

@@ -3,9 +3,10 @@
 Plant node and ECU node exchange every sensor value and every command as DBC frames through
 python-can Bus objects (``CanMedium``); the scheduler runs in integer microseconds, so the same
 scenario and seed give the same bus log, byte for byte. Timing (what a frame costs between
-sampling and actuation) is ``BusOptions.timing``: ``exact`` (bit-stuffed length at the bitrate,
-the default), ``worst`` (worst-case stuffing) or ``ideal`` (frames arrive at the instant they are
-queued; isolates the DBC's quantization from the bus delay).
+sampling and actuation) is ``BusOptions.timing``, a timing of the medium: ``exact`` (bit-stuffed
+length at the bitrate, the default), ``worst`` (worst-case stuffing) or ``ideal`` (frames arrive at
+the instant they are queued; isolates the DBC's quantization from the bus delay; the bus load is
+still that of the real frames at the bitrate).
 """
 
 from __future__ import annotations
@@ -17,18 +18,19 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ecu_emulator.bench import RunResult, initial_state, reference, true_d_ext
+from ecu_emulator.bench.common import RunResult, initial_state, reference, true_d_ext
+from ecu_emulator.bench.ecu_node import EcuNode
+from ecu_emulator.bench.plant_node import PlantNode
+from ecu_emulator.bench.trace_rows import new_row, set_ecu, to_trace
 from ecu_emulator.canbus import codec
 from ecu_emulator.canbus.buslog import log_path, open_writer
 from ecu_emulator.canbus.vtime import CanMedium, Scheduler
 from ecu_emulator.config import ParamSet
-from ecu_emulator.ecu_algorithm import EcuOutput, make_ecu
-from ecu_emulator.ecu_can_layer import make_can_layer
-from ecu_emulator.ecu_node import EcuNode
-from ecu_emulator.metrics import compute
+from ecu_emulator.ecu.factory import make_can_layer, make_ecu
+from ecu_emulator.ecu.interface import EcuOutput
+from ecu_emulator.options import LogFormat, Release, Timing
+from ecu_emulator.report.metrics import compute
 from ecu_emulator.scenario import Scenario
-from ecu_emulator.trace_rows import new_row, set_ecu, to_trace
-from plant_sim.can_node import PlantNode
 from plant_sim.params import PlantParams
 from plant_sim.plant import Plant, PlantLimitError
 from plant_sim.sensors import Measurement, Sensors
@@ -40,15 +42,15 @@ class BusOptions:
     interface: str = "virtual"
     channel: str = "aseha-bench"
     bitrate: int = codec.BITRATE
-    timing: str = "exact"  # exact | worst | ideal
-    release: str = "arrival"  # arrival | timer
+    timing: Timing = "exact"
+    release: Release = "arrival"
     ecu_phase_us: int = 500  # timer release: offset of the ECU task from the sampling instant
     compute_us: int = 0  # ECU task execution time before its frames are queued
     plant_phase_us: int = 0
     latency_us: dict[str, int] = field(default_factory=dict)  # message name -> extra delivery delay
     status_every: int = 10
     log_dir: Path | None = None
-    log_format: str = "log"
+    log_format: LogFormat = "log"
 
 
 def run_over_bus(
@@ -65,15 +67,8 @@ def run_over_bus(
     n = round(sc.duration / ps.ecu.T)
     sched = Scheduler()
     medium = CanMedium(
-        sched,
-        o.interface,
-        o.channel,
-        o.bitrate,
-        "worst" if o.timing == "worst" else "exact",
-        recv_timeout_s=0.0 if o.interface == "virtual" else 1.0,
+        sched, o.interface, o.channel, o.bitrate, o.timing, recv_timeout_s=0.0 if o.interface == "virtual" else 1.0
     )
-    if o.timing == "ideal":
-        medium.bitrate = 10**15  # a frame takes 0 us (integer floor); load is computed separately
     plant = Plant(sc.plant, sc.build_disturbances())
     s0 = initial_state(sc)
     plant.set_state(s0)
@@ -160,31 +155,24 @@ def run_over_bus(
     m = compute(tr, ps.ecu.T, sc.step_window())
     sim = len(tr.t) * ps.ecu.T
     m.update({"sim_s": sim, "wall_s": wall, "rtf": sim / wall if wall > 0 else math.inf})
-    pc, ec = pnode.counts, enode.counts
+    pc, ec = pnode.counters, enode.counters
     frames = {
-        "plant_tx": pc["plant_tx"],
-        "ecu_rx": ec["ecu_rx"],
-        "ecu_tx": ec["ecu_tx"],
-        "plant_rx": pc["plant_rx"],
-        "rejected": pc["rejected"] + ec["rejected"],
-        "lost": pc["lost"] + ec["lost"],
+        "plant_tx": pc.tx,
+        "ecu_rx": enode.rx_frames,
+        "ecu_tx": enode.tx_frames,
+        "plant_rx": pc.rx,
+        "rejected": pc.rejected + ec.rejected,
+        "lost": pc.lost + ec.lost,
     }
     extra: dict[str, Any] = {
         "bus": o.interface,
         "timing": o.timing,
         "frames": frames,
-        "ecu_rx_faults": {k: v for k, v in ec.items() if k.startswith("rx_")},
-        "bus_load_pct": 100.0 * medium.stats.busy_us / (sim * 1e6)
-        if o.timing != "ideal"
-        else _load_at(medium, o.bitrate, sim),
+        "ecu_rx_faults": ec.faults(),
+        "bus_load_pct": 100.0 * medium.stats.busy_us / (sim * 1e6),
         "bus_max_wait_us": medium.stats.max_wait_us,
         "log": str(lpath) if lpath else None,
     }
     if progress is not None:
         progress(1.0)
     return RunResult(sc.name, algo.observer, algo.controller, ps.name, tr, m, diverged, backend, extra)
-
-
-def _load_at(medium: CanMedium, bitrate: int, sim_s: float) -> float:
-    # busy_us was accumulated at the huge "ideal" bitrate: rescale to the real one
-    return 100.0 * medium.stats.busy_us * (medium.bitrate / bitrate) / (sim_s * 1e6)

@@ -12,14 +12,18 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import sys
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from ecu_emulator import metrics as metrics_mod
-from ecu_emulator.bench import RunResult, run_closed_loop
+from tqdm import tqdm
+
+from ecu_emulator.bench.common import RunResult
+from ecu_emulator.bench.no_bus import run_closed_loop
 from ecu_emulator.config import DEVIATIONS, PRINTED, ParamSet
-from ecu_emulator.outputs import json_safe
-from ecu_emulator.progress import Progress
+from ecu_emulator.report import metrics as metrics_mod
+from ecu_emulator.report.outputs import json_safe
 from ecu_emulator.scenario import BUILTIN
 
 OBS = ("SESO", "VBESO", "PABESO")
@@ -97,18 +101,26 @@ def _fmt(v: Any) -> str:
     return f"{v:.3g}"
 
 
+def progress_to(bar: Any, done: float) -> Callable[[float], None]:
+    """A run's progress callback (fraction 0..1 of one run) moving ``bar`` to ``done + fraction``."""
+
+    def draw(frac: float) -> None:
+        bar.update(max(0.0, done + min(max(frac, 0.0), 1.0) - bar.n))
+
+    return draw
+
+
 def reproduce(ps: ParamSet, out: Path, progress: bool = True) -> dict[str, Any]:
     out.mkdir(parents=True, exist_ok=True)
     scs = _scenarios()
     jobs = [("step", o, "DBLF-CFBC") for o in OBS] + [("compound", o, "DBLF-CFBC") for o in OBS]
     jobs += [("step", "PABESO", c) for c in CTL if c != "DBLF-CFBC"]
-    bar = Progress(len(jobs), enabled=None if progress else False)
     runs: dict[tuple[str, str, str], RunResult] = {}
-    for sc_name, o, c in jobs:
-        bar.start(f"{sc_name}: {c} + {o}")
-        runs[(sc_name, o, c)] = run_closed_loop(scs[sc_name], ps, o, c, progress=bar.draw)
-        bar.finish_one()
-    bar.close()
+    # a bar on a terminal only (tqdm's disable=None), never when progress is off
+    with tqdm(total=len(jobs), unit="run", disable=None if progress else True, file=sys.stderr) as bar:
+        for i, (sc_name, o, c) in enumerate(jobs):
+            bar.set_description(f"{sc_name}: {c} + {o}")
+            runs[(sc_name, o, c)] = run_closed_loop(scs[sc_name], ps, o, c, progress=progress_to(bar, i))
     tables: dict[str, Any] = {
         "params": ps.name,
         "table2": {o: _cell(runs[("step", o, "DBLF-CFBC")], TABLE_KEYS["table2"], "table2") for o in OBS},
@@ -124,7 +136,7 @@ def reproduce(ps: ParamSet, out: Path, progress: bool = True) -> dict[str, Any]:
 
 
 def _figures(runs: dict[tuple[str, str, str], RunResult], out: Path) -> list[str]:
-    from ecu_emulator.plots import compare
+    from ecu_emulator.report.plots import compare
 
     names: list[str] = []
 

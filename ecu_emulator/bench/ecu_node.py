@@ -1,7 +1,7 @@
 """The virtual ECU's CAN node: the ECU's CAN layer (mailbox of the latest valid ``PlantSensors``,
-receive checks, staleness; ``ecu_can_layer``), the periodic task (the firmware through
-``EcuAlgorithm``: SIL or MIL) released by the sensor frame's arrival or by its own timer, and the
-``ValveCommand`` / ``EcuStatus1/2`` it sends.
+receive checks, staleness; an ``ecu.interface.CanLayer``), the periodic task (an
+``ecu.interface.EcuAlgorithm``: SIL or MIL) released by the sensor frame's arrival or by its own
+timer, and the ``ValveCommand`` / ``EcuStatus1/2`` it sends.
 
 The reference x_d is evaluated at the measurement's sample time, which the ECU takes as the frame's
 start of frame (a CAN controller time-stamps it; the sensor node sends at its sampling instant).
@@ -9,16 +9,16 @@ start of frame (a CAN controller time-stamps it; the sensor node sends at its sa
 
 from __future__ import annotations
 
-from collections import Counter
 from collections.abc import Callable
 
 import can
 
 from ecu_emulator.canbus import codec
-from ecu_emulator.canbus.vtime import CanMedium, Scheduler
-from ecu_emulator.ecu_algorithm import EcuAlgorithm, EcuOutput
-from ecu_emulator.ecu_can_layer import CanLayer, PyCanLayer, Sample
-from ecu_emulator.reference.controllers import Reference
+from ecu_emulator.canbus.medium import Medium
+from ecu_emulator.canbus.vtime import Scheduler
+from ecu_emulator.ecu.factory import make_can_layer
+from ecu_emulator.ecu.interface import CanLayer, EcuAlgorithm, EcuOutput, Reference, RxCounters, Sample
+from ecu_emulator.options import RELEASES, choice
 
 NAME = "ECU"
 _VALVE_ID = codec.message(codec.VALVE_COMMAND).frame_id
@@ -30,7 +30,7 @@ class EcuNode:
     def __init__(
         self,
         sched: Scheduler,
-        medium: CanMedium,
+        medium: Medium,
         algo: EcuAlgorithm,
         reference: Callable[[float], Reference],
         release: str = "arrival",
@@ -42,25 +42,25 @@ class EcuNode:
         on_output: Callable[[int, EcuOutput, int], None] | None = None,
         can_layer: CanLayer | None = None,
     ) -> None:
-        if release not in ("arrival", "timer"):
-            raise ValueError(f"release must be 'arrival' or 'timer', got {release!r}")
+        self.release = choice("release", release, RELEASES)
         self.sched, self.medium, self.algo, self.reference = sched, medium, algo, reference
-        self.release, self.period_us, self.compute_us = release, period_us, compute_us
+        self.period_us, self.compute_us = period_us, compute_us
         self.status_every, self.stale_us = status_every, stale_us
         self.on_output = on_output
-        self.can: CanLayer = can_layer if can_layer is not None else PyCanLayer(stale_us)
+        self.can: CanLayer = can_layer if can_layer is not None else make_can_layer("mil", stale_us)
         self._sof: tuple[int, int] = (-1, -1)  # (arrival, start of frame) of the newest accepted sample
-        self.ecu_counts: Counter[str] = Counter()
+        self.rx_frames = 0  # frames delivered to the ECU (its own are not)
+        self.tx_frames = 0
         self.started = False
         self.releases = 0
         self.last: EcuOutput | None = None
         medium.attach(NAME, self.on_frame)
-        if release == "timer":
+        if self.release == "timer":
             sched.at(phase_us, self._timer)
 
     @property
-    def counts(self) -> Counter[str]:
-        return self.ecu_counts + self.can.counts
+    def counters(self) -> RxCounters:
+        return self.can.counters
 
     @property
     def mailbox(self) -> Sample | None:
@@ -71,7 +71,7 @@ class EcuNode:
         fid = msg.arbitration_id
         if fid in (_VALVE_ID, _S1_ID, _S2_ID):
             return  # own transmissions seen by other ports are not for the ECU
-        self.ecu_counts["ecu_rx"] += 1
+        self.rx_frames += 1
         sample = self.can.rx(t_us, fid, bytes(msg.data))
         if sample is None:
             return
@@ -105,10 +105,10 @@ class EcuNode:
     def _send(self, out: EcuOutput, n: int) -> None:
         mode = int(codec.EcuMode.RUN)
         self.medium.transmit(NAME, _VALVE_ID, self.can.pack_valve(out.u, mode))
-        self.ecu_counts["ecu_tx"] += 1
+        self.tx_frames += 1
         if n % self.status_every == 1 or self.status_every == 1:
-            k = out.k if out.k != float("inf") else 0.2097
-            s1, s2 = self.can.pack_status(mode, out.xi1, out.z[3], out.w, k)
+            # k is inf without a barrier: the CAN layer sends the largest k the DBC carries
+            s1, s2 = self.can.pack_status(mode, out.xi1, out.z[3], out.w, out.k)
             self.medium.transmit(NAME, _S1_ID, s1)
             self.medium.transmit(NAME, _S2_ID, s2)
-            self.ecu_counts["ecu_tx"] += 2
+            self.tx_frames += 2

@@ -1,0 +1,42 @@
+"""The ``aseha`` command line: the parser is assembled here from one module per subcommand
+(``run``, ``replay``, ``paper``, ``firmware``), each with its ``add_parser`` and its command."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+
+from ecu_emulator.canbus.vtime import BusUnavailableError
+from ecu_emulator.cli import firmware, paper, replay, run
+from ecu_emulator.config import ConfigError
+from ecu_emulator.ecu.factory import SilUnsupportedError
+from ecu_emulator.ecu.sil.build import FirmwareBuildError
+from ecu_emulator.scenario import ScenarioError
+
+SUBCOMMANDS = (run, replay, paper, firmware)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="aseha", description="Virtual suspension ECU bench (ASEHA, PABESO + DBLF-CFBC)")
+    sub = p.add_subparsers(dest="cmd", required=True)
+    for module in SUBCOMMANDS:
+        module.add_parser(sub)
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        rc: int = args.func(args)
+    except (ConfigError, ScenarioError, BusUnavailableError, FileNotFoundError, SilUnsupportedError) as exc:
+        print(f"aseha: error: {exc}", file=sys.stderr)
+        return 2
+    except FirmwareBuildError as exc:  # includes MissingToolError (names the tool)
+        print(f"aseha: error: {exc}", file=sys.stderr)
+        return 2
+    return rc
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,85 @@
+"""``CCanLayer``: the firmware's CAN layer (firmware/src/ecu_can.c) as the SIL ECU's ``CanLayer``:
+receive checks, mailbox, staleness and frame packing run in the C that would be flashed, through
+the SIL's one cffi binding (``ecu.sil.ffi``, shared with the ECU task).
+
+Raw units at this boundary are the DBC's (x_L 0.2 um, pressures 400 Pa, u 1 nA, xi1 20 nm, z4
+0.004 m/s^3, w_opt 1/16 rad/s, k 0.2 um): every scale is read from the DBC through the codec.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from ecu_emulator.canbus import codec
+from ecu_emulator.ecu.interface import RxCounters, Sample
+from ecu_emulator.ecu.sil.ffi import Firmware, load_firmware
+from plant_sim.sensors import Measurement
+
+ACCEPTED = 0
+Q_X = codec.resolution(codec.PLANT_SENSORS, "x_L")
+Q_P = codec.resolution(codec.PLANT_SENSORS, "P_p")
+Q_XI1 = codec.resolution(codec.ECU_STATUS1, "xi1")
+Q_Z4 = codec.resolution(codec.ECU_STATUS1, "z4")
+Q_W_OPT = codec.resolution(codec.ECU_STATUS2, "w_opt")
+Q_K = codec.resolution(codec.ECU_STATUS2, "k")
+K_MAX = codec.signal_maximum(codec.ECU_STATUS2, "k")
+U32 = 1 << 32
+_COUNTER_FIELDS = RxCounters.field_names()
+
+
+def _raw(v: float, q: float) -> int:
+    return max(-(2**31), min(2**31 - 1, round(v / q)))
+
+
+class CCanLayer:
+    def __init__(self, stale_us: int = 3000, fw: Firmware | None = None) -> None:
+        self.fw = fw if fw is not None else load_firmware()
+        self.ffi, self.lib = self.fw.ffi, self.fw.lib
+        cfg = self.ffi.new("ecu_can_config_t *")
+        self.lib.ecu_can_default_config(cfg)
+        cfg.stale_timeout_us = stale_us
+        self.ecu = self.ffi.new("ecu_can_t *")
+        if self.lib.ecu_can_init(self.ecu, cfg) != 0:
+            raise RuntimeError("ecu_can_init refused the configuration")
+        if self.ecu.cfg.stale_timeout_us != stale_us:  # a cdef that drifted from the library
+            raise RuntimeError("ecu_can_t layout of the cdef does not match the library")
+        self._buf = self.ffi.new("uint8_t[8]")
+        self._out = self.ffi.new("uint8_t[8]")
+        self._latest: Sample | None = None
+
+    @property
+    def counters(self) -> RxCounters:
+        c = self.ecu.cnt
+        return RxCounters(**{name: int(getattr(c, name)) for name in _COUNTER_FIELDS})
+
+    def _sample(self, mb: Any, arrival_us: int) -> Sample:
+        return Sample(Measurement(mb.x_l_raw * Q_X, mb.p_p_raw * Q_P, mb.p_r_raw * Q_P), int(mb.counter), arrival_us)
+
+    def rx(self, t_us: int, frame_id: int, data: bytes) -> Sample | None:
+        n = len(data)
+        self.ffi.memmove(self._buf, (data + bytes(8))[:8], 8)
+        st = self.lib.ecu_can_rx(self.ecu, frame_id, n & 0xFF, self._buf, t_us % U32)
+        if st != ACCEPTED:
+            return None
+        self._latest = self._sample(self.ecu.mailbox, t_us)
+        return self._latest
+
+    def latest(self) -> Sample | None:
+        return self._latest
+
+    def release(self, t_us: int) -> Sample | None:
+        self.lib.ecu_can_note_release(self.ecu, t_us % U32)
+        if not self.ecu.mailbox.valid:
+            return None
+        return self._latest
+
+    def pack_valve(self, u_A: float, mode: int) -> bytes:
+        u_nA = max(-(2**31), min(2**31 - 1, round(u_A * 1e9)))
+        self.lib.ecu_can_pack_valve_command(self.ecu, u_nA, mode, self._out)
+        return bytes(self._out)
+
+    def pack_status(self, mode: int, xi1: float, z4: float, w: float, k: float) -> tuple[bytes, bytes]:
+        self.lib.ecu_can_pack_status1(self.ecu, mode, _raw(xi1, Q_XI1), _raw(z4, Q_Z4), self._out)
+        s1 = bytes(self._out)
+        self.lib.ecu_can_pack_status2(self.ecu, _raw(w, Q_W_OPT), _raw(min(k, K_MAX), Q_K), self._out)
+        return s1, bytes(self._out)

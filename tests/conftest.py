@@ -1,0 +1,54 @@
+"""Helpers the test modules share: the tool policy (skip on a developer machine, fail under CI=true,
+where tools/install_ci_deps.sh installs every tool) and the C warning flags of the firmware, read
+from firmware/Makefile so that the tests compile the C exactly as strictly as the build does."""
+
+from __future__ import annotations
+
+import os
+import re
+import shutil
+from pathlib import Path
+from typing import NoReturn
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+FIRMWARE_MAKEFILE = ROOT / "firmware" / "Makefile"
+
+
+def in_ci() -> bool:
+    return os.environ.get("CI", "").lower() == "true"
+
+
+def missing(reason: str) -> NoReturn:
+    """Skip on a developer machine; fail under CI=true, where the tool must be installed."""
+    if in_ci():
+        pytest.fail(f"{reason} (CI=true: the tool must be installed, see tools/install_ci_deps.sh)")
+    pytest.skip(reason)
+
+
+def require_tool(tool: str) -> str:
+    path = shutil.which(tool)
+    if path is None:
+        missing(f"`{tool}` not on PATH (Debian packages: see tools/install_ci_deps.sh)")
+    return path
+
+
+def c_compiler(*names: str) -> str:
+    """The first of ``names`` (default cc, gcc) on PATH, or ``missing``."""
+    for name in names or ("cc", "gcc"):
+        path = shutil.which(name)
+        if path is not None:
+            return path
+    missing(f"no C compiler ({' or '.join(names or ('cc', 'gcc'))}) on PATH")
+
+
+def makefile_flags(variable: str, makefile: Path = FIRMWARE_MAKEFILE) -> list[str]:
+    """The words of a simple ``VAR := ...`` assignment of firmware/Makefile."""
+    m = re.search(rf"^{re.escape(variable)}\s*:?=\s*(.*)$", makefile.read_text(), re.MULTILINE)
+    if m is None:
+        raise LookupError(f"{makefile} assigns no {variable}")
+    return m.group(1).split()
+
+
+C_WARN = makefile_flags("WARN")  # -std=c99 -Wall -Wextra -Werror -pedantic -Wconversion ...
