@@ -94,7 +94,7 @@ DEVIATIONS: dict[str, str] = {
         "Xi ~ pi/(2 k^2) makes the position loop ~ sqrt(Xi) = 157 rad/s at k = 0.008 m, faster than "
         "the filters that shape its command. The printed set leaves the stroke within 0.4 s on the "
         "step case (`aseha run --params printed`, tests/test_closed_loop.py). At the 1 ms ECU period "
-        "700-2000 rad/s work (DESIGN.md section 3); 1000 is the middle of that range."
+        "700-2000 rad/s work (docs/reconstruction.md, section 3); 1000 is the middle of that range."
     ),
 }
 

@@ -1,6 +1,6 @@
 """Table 1 of the paper as a frozen, typed parameter object.
 
-Reconstructions of the PDF conversion (see DESIGN.md section 3):
+Reconstructions of the PDF conversion (see docs/reconstruction.md, section 1):
 - ``V_r = V_r0 - A_r x`` (the printed ``+`` lost its sign: extending the piston shrinks the rod side);
 - ``k_t = C_d * omega * sqrt(2 / rho)`` (the root was lost), about 3.78e-4.
 """

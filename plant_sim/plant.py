@@ -183,7 +183,7 @@ def equilibrium_state(p: PlantParams, x: float, v: float, a: float = 0.0) -> Sta
     """Chamber pressures and valve current that hold velocity ``v`` and acceleration ``a`` at ``x``.
 
     Solves P_p' = P_r' = 0 and the force balance m a = P_p A_p - P_r A_r - m g - B v for
-    (P_p, P_r, u), with no disturbance. This is the start "on the trajectory" of DESIGN.md s. 3.
+    (P_p, P_r, u), with no disturbance. This is the start "on the trajectory" of docs/reconstruction.md, section 1.
     """
     plant = Plant(p.with_(tau_sv=0.0, u_max=math.inf))
     F = p.m_L * (a + p.g) + p.B * v

@@ -5,7 +5,7 @@ leakage approximation ``(P_p - P_r)(A_p + A_r) ~ 2 (P_p A_p - P_r A_r)``. With
 
     cl = 2 beta_e c_ip / (A_p + A_r) * (A_p / V_p + A_r / V_r)
 
-the terms are (DESIGN.md section 3; the printed ``A_p/V_r`` twice in gamma_u is a typo):
+the terms are (docs/reconstruction.md, section 1; the printed ``A_p/V_r`` twice in gamma_u is a typo):
 
     alpha_h = -(beta_e / m)(A_p^2 / V_p + A_r^2 / V_r) - cl * B / m
     beta_h  = -B / m - cl

@@ -51,8 +51,9 @@ def test_bus_vs_no_bus_differ_by_quantization_only(scenario: str) -> None:
 
 
 def test_real_transmission_delay_excites_the_hydraulic_mode() -> None:
-    """DESIGN s. 3: ~0.5 ms of uncompensated sampling-to-actuation delay makes the loop oscillate at
-    the lightly damped hydraulic mode, with errors far above the ideal bus, inside the barrier."""
+    """docs/reconstruction.md, section 4: ~0.5 ms of uncompensated sampling-to-actuation delay makes
+    the loop oscillate at the lightly damped hydraulic mode, with errors far above the ideal bus,
+    inside the barrier."""
     ideal = run_over_bus(BUILTIN["step"], DEFAULT, opts=BusOptions(timing="ideal")).metrics
     exact = run_over_bus(BUILTIN["step"], DEFAULT, opts=BusOptions(timing="exact")).metrics
     assert exact["rmse_xi1_m"] > 10 * ideal["rmse_xi1_m"]

@@ -55,8 +55,8 @@ def test_every_observer_controller_pair_runs(obs: str, ctl: str) -> None:
 
 
 def test_flow_disturbance_does_not_move_PL_out_of_the_deadzone() -> None:
-    """DESIGN s. 3: a jerk-channel (flow) step is re-balanced by the valve; P_L stays inside delta_P,
-    so PABESO never adapts. A force step of 8 kN moves P_L by MPa and does adapt."""
+    """docs/reconstruction.md, section 2: a jerk-channel (flow) step is re-balanced by the valve;
+    P_L stays inside delta_P, so PABESO never adapts. A force step of 8 kN moves P_L by MPa and does adapt."""
     op = DEFAULT.observer
     flow = run_closed_loop(BUILTIN["step"], DEFAULT).trace
     assert np.max(np.abs(flow.P_L - op.P_nom)) < op.delta_P

@@ -253,7 +253,7 @@ def test_frame_time_of_bench_frames() -> None:
             rng.uniform(-0.1, 0.1), rng.uniform(0, 17.8e6), rng.uniform(0, 17.8e6), rng.randrange(16)
         )
         t = codec.frame_time_us(0x110, f)
-        assert 222.0 <= t <= 270.0  # DESIGN.md section 3: 0.22-0.27 ms per 8-byte frame
+        assert 222.0 <= t <= 270.0  # docs/reconstruction.md, section 4: 0.22-0.27 ms per 8-byte frame
     assert frame_bits(0x000, bytes(8)) > frame_bits(0x555, bytes([0x55] * 8))  # zeros stuff, 0x55 does not
 
 

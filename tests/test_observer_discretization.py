@@ -38,14 +38,16 @@ def test_spectral_radius_below_one_over_envelope(ps: ParamSet) -> None:
 
 
 def test_forward_euler_would_be_unstable() -> None:
-    """The reason for RK4: forward Euler of the same error dynamics has rho > 1 at w = 15 (DESIGN s. 3)."""
+    """The reason for RK4: forward Euler of the same error dynamics has rho > 1 at w = 15
+    (docs/reconstruction.md, section 2)."""
     t = MODEL.terms(0.0, 3e6, 1e6)
     A = error_matrix(t.alpha_h, t.beta_h, gains((4.0, 6.0, 4.0, 1.0), 15.0))
     assert _rho(np.eye(4) + 1e-3 * A) == pytest.approx(1.0023, abs=3e-4)
 
 
 def test_slowest_error_pole_is_about_minus_0_05_per_second() -> None:
-    """Binomial gains with alpha_h inside A_h leave a pole near -0.05 s^-1 at w = 15 (DESIGN s. 3)."""
+    """Binomial gains with alpha_h inside A_h leave a pole near -0.05 s^-1 at w = 15
+    (docs/reconstruction.md, section 2)."""
     t = MODEL.terms(0.0, 3e6, 1e6)
     lam = np.linalg.eigvals(error_matrix(t.alpha_h, t.beta_h, gains((4.0, 6.0, 4.0, 1.0), 15.0)))
     assert -0.08 < float(np.max(lam.real)) < -0.03

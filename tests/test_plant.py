@@ -41,7 +41,7 @@ def test_table1_derived_constants() -> None:
     assert P.k_t == pytest.approx(0.7 * 0.0112 * math.sqrt(2 / 860), rel=1e-12)
     assert P.k_t == pytest.approx(3.78e-4, rel=1e-3)
     m = ThirdOrderModel(P).terms(0.0, 2.8e6, 0.8e6)
-    assert m.alpha_h == pytest.approx(-1.79e4, rel=5e-3)  # DESIGN.md section 3
+    assert m.alpha_h == pytest.approx(-1.79e4, rel=5e-3)  # docs/reconstruction.md, section 1
     # hydraulic natural frequency sqrt(-alpha_h) over the stroke: 126-151 rad/s
     wn = [math.sqrt(-ThirdOrderModel(P).terms(x, 2.8e6, 0.8e6).alpha_h) for x in (-0.05, 0.0, 0.05)]
     assert min(wn) > 120 and max(wn) < 155
@@ -74,7 +74,7 @@ def test_force_disturbance_residual_is_minus_cl_F_over_m() -> None:
 
 
 def test_physical_leakage_breaks_remark2_by_tens_to_hundreds_of_m_s3() -> None:
-    """DESIGN.md s. 3: with the physical leakage the Remark-2 error alone is 58-410 m/s^3."""
+    """docs/reconstruction.md, section 1: with the physical leakage the Remark-2 error alone is 58-410 m/s^3."""
     plant = Plant(P.with_(leakage="physical"))
     errs = []
     for x in np.linspace(-0.05, 0.05, 5):

@@ -12,7 +12,7 @@ parameters of every message (DBC attributes E2EDataIDList, E2EMaxDeltaCounter) a
 of ``e2e_p02_config_t`` (firmware/src/e2e_p02.h).
 
 The generated ``*_is_in_phys_range(double)`` functions use double: the firmware must never call
-them (DESIGN.md section 4); the M4 build drops them with -ffunction-sections/--gc-sections.
+them (docs/machines.md); the M4 build drops them with -ffunction-sections/--gc-sections.
 """
 
 from __future__ import annotations

@@ -7,7 +7,7 @@
 
 Both are LTI, so they are discretized exactly for an assumed shape of the input between samples:
 ``zoh`` holds it, ``pfoh`` (predictive first-order hold) extrapolates it linearly from the last two
-samples, which removes most of the half-period lag of the hold (DESIGN.md section 3: with ZOH the
+samples, which removes most of the half-period lag of the hold (docs/reconstruction.md, section 3: with ZOH the
 1 ms loop is marginal, with the predictive FOH it stays close to a fast ECU). ``euler`` is forward
 Euler, kept for comparison. The coefficients are computed once (the firmware stores them in its
 config), with the augmented-matrix exponential of Van Loan.

@@ -14,7 +14,7 @@ Definitions (T = ECU period, sums over the N samples of the run unless said othe
   ``pe_m`` = max |e1| in the window; ``ct_s`` = time from t_on until |z4 - z4_before - D| stays
   within 5 % of |D| until t_off (NaN if never); ``os_pct`` = max(0, max(z4 - z4_before)/D - 1) x 100;
 - ``hf_frac`` = share of xi1's energy (after removing its mean) in 130-180 rad/s, the lightly damped
-  hydraulic mode that delay excites (DESIGN.md section 5);
+  hydraulic mode that delay excites (docs/reconstruction.md, section 4);
 - ``sim_s`` simulated, ``wall_s`` wall-clock, ``rtf`` = sim_s / wall_s.
 """
 

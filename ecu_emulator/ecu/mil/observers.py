@@ -12,7 +12,7 @@ e_k = y_k - z1_k is formed at the sample and held, with u_k, the model terms and
 period; z then advances by one classical RK4 step. (Holding y instead of e biases the estimate by
 about g * v * T / 2 while the piston moves: 1e-4 m/s of velocity error per period at 0.16 m/s.)
 The error then obeys e_{k+1} = M e_k with M = R(TA) - T S(TA) K C (``sampled_error_transition``);
-forward Euler in the same place is unstable (spectral radius 1.0023 at w = 15, DESIGN.md s. 3).
+forward Euler in the same place is unstable (spectral radius 1.0023 at w = 15; docs/reconstruction.md, section 2).
 ``tests/test_observer_discretization.py`` proves rho(M) < 1 over x_L in +-0.05 m and w in
 [w_min, w_max] for both parameter sets.
 
