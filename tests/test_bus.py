@@ -106,6 +106,19 @@ def test_replay_reproduces_every_command(tmp_path: Path) -> None:
     assert not bad.ok and bad.max_abs_du_A > 0.0
 
 
+@pytest.mark.parametrize("timing", ["worst", "ideal"])
+def test_replay_uses_the_medium_timing_of_the_recording(timing: str, tmp_path: Path) -> None:
+    """The replay dates each sensor frame's start of frame with the medium's own frame time: a
+    recording made with worst-case stuffing (or none) is reproduced only when replayed with it."""
+    sc = dataclasses.replace(BUILTIN["step"], duration=0.4)
+    r = run_over_bus(sc, DEFAULT, opts=BusOptions(timing=timing, log_dir=tmp_path))
+    log = Path(r.extra["log"])
+    rr = replay(log, BUILTIN["step"], DEFAULT, "PABESO", "DBLF-CFBC", "mil", timing=timing)
+    assert rr.ok and rr.compared >= 390
+    other = replay(log, BUILTIN["step"], DEFAULT, "PABESO", "DBLF-CFBC", "mil", timing="exact")
+    assert not other.ok
+
+
 def test_arbitration_and_bit_timing() -> None:
     """Two frames queued at once: the lower id goes first, each takes its stuffed length at 500 kbit/s."""
     sched = Scheduler()

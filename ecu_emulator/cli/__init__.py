@@ -36,7 +36,3 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"aseha: error: {exc}", file=sys.stderr)
         return 2
     return rc
-
-
-if __name__ == "__main__":
-    sys.exit(main())
