@@ -1,7 +1,7 @@
 """Real-time factor of one 6 s closed-loop run (MIL, default set, step scenario).
 
-Prints the median wall time over N runs and the real-time factor 6 s / median; the goal of issue 2
-is >= 20x on this 2-core machine. Run: .venv/bin/python benchmarks/bench_closed_loop_rtf.py [N]
+Prints the median wall time over N runs and the real-time factor 6 s / median; the goal is
+>= 20x on this 2-core machine. Run: .venv/bin/python benchmarks/bench_closed_loop_rtf.py [N]
 """
 
 from __future__ import annotations

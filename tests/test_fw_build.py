@@ -8,8 +8,8 @@
 - A missing C compiler or ARM tool gives an error naming it (not a traceback).
 - ``aseha run`` defaults to the SIL backend; ``aseha firmware size`` prints text/data/bss of the
   Cortex-M4 build (needs arm-none-eabi-gcc: skipped on a developer machine, failing under CI=true).
-- Host instructions per ECU step (callgrind, needs valgrind): a regression guard, with the goal of
-  issue 3 stated beside it.
+- Host instructions per ECU step (callgrind, needs valgrind): a regression guard, with the project's
+  goal stated beside it.
 """
 
 from __future__ import annotations
@@ -33,8 +33,8 @@ from ecu_emulator.scenario import BUILTIN
 
 ROOT = Path(__file__).resolve().parents[1]
 
-# regression guards of benchmarks/bench_sil.py (measured 1961 / 2178 when written; goal of
-# issue 3: observer + controller <= 1500, which the deadzone case misses by about 4 %)
+# regression guards of benchmarks/bench_sil.py (measured 1961 / 2178 when written; goal:
+# observer + controller <= 1500, which the deadzone case misses by about 4 %)
 MAX_INSTR_PER_STEP = {"deadzone": 2250, "adapting": 2500}
 
 
