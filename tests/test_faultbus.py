@@ -834,7 +834,8 @@ def test_inner_kwargs_prefixed_and_forwarded(buses: Callable[..., can.BusABC]) -
     a.send(can.Message(arbitration_id=0x70))
     got = a.recv(2.0)
     assert got is not None and got.arbitration_id == 0x70
-    b = buses("aseha_fault", ch, preserve_timestamps=True, latency_ms=1)
+    # python-can's generic keywords (the CLI tools always pass single_handle) reach the inner bus
+    b = buses("aseha_fault", ch, preserve_timestamps=True, single_handle=True, latency_ms=1, direction="tx")
     c = buses("virtual", ch)
     b.send(can.Message(arbitration_id=0x71, timestamp=5.0))
     got = c.recv(2.0)

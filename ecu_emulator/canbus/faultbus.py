@@ -40,7 +40,16 @@ LOG = logging.getLogger(__name__)
 
 #: python-can's generic bus keywords that are handed to the inner bus unchanged
 FORWARDED: Final = frozenset(
-    {"bitrate", "data_bitrate", "fd", "receive_own_messages", "preserve_timestamps", "rx_queue_size", "timing"}
+    {
+        "bitrate",
+        "data_bitrate",
+        "fd",
+        "receive_own_messages",
+        "preserve_timestamps",
+        "rx_queue_size",
+        "single_handle",  # python -m can.logger / can.viewer pass it to every bus
+        "timing",
+    }
 )
 DIRECTIONS: Final = ("rx", "tx", "both")
 FOREIGN_HORIZON_US: Final = 20_000  # foreign frames are generated this far ahead of the clock
