@@ -840,3 +840,14 @@ def test_inner_kwargs_prefixed_and_forwarded(buses: Callable[..., can.BusABC]) -
     b.send(can.Message(arbitration_id=0x71, timestamp=5.0))
     got = c.recv(2.0)
     assert got is not None and got.timestamp == 5.0
+
+
+def test_rx_recv_none_waits_for_a_delayed_frame(buses: Callable[..., can.BusABC]) -> None:
+    ch = _channel()
+    rx = buses("aseha_fault", ch, latency_ms=100, latency_uniform_ms=(0, 20), seed=2)
+    tx = buses("virtual", ch)
+    t_send = time.monotonic()
+    tx.send(can.Message(arbitration_id=0x12))
+    got = rx.recv(None)
+    assert got is not None and got.arbitration_id == 0x12
+    assert time.monotonic() - t_send >= 0.100 - 1e-5
