@@ -1,7 +1,10 @@
 # ECU firmware build.
 #
 #   make host           build/host/libaseha_fw.so   host shared library for SIL (cffi)
-#   make test           C tests under ASan + UBSan (tests/test_*.c, each linked with all objects)
+#   make test           C tests under ASan + UBSan (tests/test_*.c, each linked with all objects
+#                       and the test-only reference library tests/fx_ref.c)
+#   make ref            build/host/libfx_ref.so          the reference library (tests/fx_ref.c)
+#                       with the firmware, for tests/test_fixmath_c.py (cffi)
 #   make m4             build/m4/libaseha_fw.a       Cortex-M4 static library (soft float)
 #   make check-nofloat  fail if floating point can reach the M4 firmware (see below)
 #   make size           arm-none-eabi-size of the M4 objects and of the gc-linked image
@@ -28,6 +31,8 @@ SRCS      := $(sort $(wildcard $(SRC_DIR)/*.c))
 GEN_SRCS  := $(sort $(wildcard $(GEN_DIR)/*.c))
 HDRS      := $(sort $(wildcard $(SRC_DIR)/*.h $(GEN_DIR)/*.h))
 TESTS     := $(sort $(wildcard $(TEST_DIR)/test_*.c))
+# test-only sources linked into every test (exact reference functions, not firmware)
+TEST_LIBS := $(TEST_DIR)/fx_ref.c
 ALL_SRCS  := $(SRCS) $(GEN_SRCS)
 
 WARN      := -std=c99 -Wall -Wextra -Werror -pedantic -Wconversion -Wsign-conversion
@@ -38,12 +43,13 @@ CC        ?= cc
 HOST_DIR  := $(BUILD)/host
 HOST_OBJS := $(patsubst %.c,$(HOST_DIR)/obj/%.o,$(ALL_SRCS))
 HOST_LIB  := $(HOST_DIR)/libaseha_fw.so
+REF_LIB   := $(HOST_DIR)/libfx_ref.so
 HOST_CFLAGS := $(WARN) -O2 -g -fPIC
 
 # Sanitizer tests.
 SAN       := -fsanitize=undefined,address -fno-sanitize-recover=all
 TEST_BLD  := $(BUILD)/test
-TEST_OBJS := $(patsubst %.c,$(TEST_BLD)/obj/%.o,$(ALL_SRCS))
+TEST_OBJS := $(patsubst %.c,$(TEST_BLD)/obj/%.o,$(ALL_SRCS) $(TEST_LIBS))
 TEST_BINS := $(patsubst $(TEST_DIR)/%.c,$(TEST_BLD)/%,$(TESTS))
 TEST_CFLAGS := $(WARN) -O1 -g -fno-omit-frame-pointer $(SAN)
 
@@ -78,7 +84,7 @@ MISRA_FLAGS := --addon=misra --enable=warning,style,portability --std=c99 --erro
                -I$(SRC_DIR) -I$(GEN_DIR) --suppress='*:$(GEN_DIR)/*' \
                --suppress=missingIncludeSystem --quiet
 
-.PHONY: all host test m4 check-nofloat size misra clean
+.PHONY: all host ref test m4 check-nofloat size misra format format-check clean
 
 # Keep the objects that are only reached through pattern rules (no re-compile every run).
 .SECONDARY:
@@ -91,6 +97,15 @@ host: $(HOST_LIB)
 $(HOST_LIB): $(HOST_OBJS)
 	$(CC) -shared -o $@ $^
 
+ref: $(REF_LIB)
+
+$(REF_LIB): $(HOST_OBJS) $(HOST_DIR)/obj/$(TEST_DIR)/fx_ref.o
+	$(CC) -shared -o $@ $^
+
+$(HOST_DIR)/obj/$(TEST_DIR)/fx_ref.o: $(TEST_DIR)/fx_ref.c $(TEST_DIR)/fx_ref.h $(HDRS)
+	@mkdir -p $(@D)
+	$(CC) $(CPPFLAGS) $(HOST_CFLAGS) -c $< -o $@
+
 $(HOST_DIR)/obj/%.o: %.c $(HDRS)
 	@mkdir -p $(@D)
 	$(CC) $(CPPFLAGS) $(HOST_CFLAGS) -c $< -o $@
@@ -101,11 +116,11 @@ test: $(TEST_BINS)
 
 $(TEST_BLD)/test_%: $(TEST_DIR)/test_%.c $(TEST_OBJS) $(HDRS)
 	@mkdir -p $(@D)
-	$(CC) $(CPPFLAGS) $(TEST_CFLAGS) $< $(TEST_OBJS) -lm -o $@
+	$(CC) $(CPPFLAGS) -I$(TEST_DIR) $(TEST_CFLAGS) $< $(TEST_OBJS) -lm -o $@
 
-$(TEST_BLD)/obj/%.o: %.c $(HDRS)
+$(TEST_BLD)/obj/%.o: %.c $(HDRS) $(TEST_DIR)/fx_ref.h
 	@mkdir -p $(@D)
-	$(CC) $(CPPFLAGS) $(TEST_CFLAGS) -c $< -o $@
+	$(CC) $(CPPFLAGS) -I$(TEST_DIR) $(TEST_CFLAGS) -c $< -o $@
 
 # ---- Cortex-M4 -----------------------------------------------------------------------------
 m4: $(M4_LIB)

@@ -1,10 +1,12 @@
-"""firmware/src/fixmath.c through cffi (SIL) against exact integer math and float64.
+"""The exact reference functions (firmware/tests/fx_ref.c) and the firmware's exp(-x)
+(firmware/src/fixmath.h, exported by the reference library) through cffi, against exact
+integer math and float64.
 
 Every function is checked over its whole documented domain: exhaustively where the domain is
 small enough (exp_neg, tanh: every Q16 input), dense grids elsewhere (every quadrant boundary
 of sin/cos, the last 20000 inputs below theta_max for tan/sec^2, log-uniform operands for the
 integer functions) plus hypothesis property tests.  The bounds asserted are the ones stated
-in fixmath.h, never looser:
+in fx_ref.h / fixmath.h, never looser:
 
 - integer functions (shift, mul, div, recip, sqrt): bit-exact against an exact Python-integer
   reference of round-to-nearest, ties away from zero, then saturation;
@@ -40,12 +42,13 @@ from ecu_emulator.firmware_build import (
 )
 from ecu_emulator.sil import header_cdef
 
-# the prototypes of fixmath.h itself (one source: the header), as the SIL reads its headers
-CDEF = header_cdef(("fixmath.h",))[0]
+# the prototypes of fx_ref.h itself (one source: the header), read as the SIL reads its headers
+CDEF = header_cdef(("../tests/fx_ref.h",))[0]
+REF_LIBRARY = FIRMWARE_DIR / "build" / "host" / "libfx_ref.so"
 
 I32_MIN, I32_MAX = -(2**31), 2**31 - 1
 I64_MIN, I64_MAX = -(2**63), 2**63 - 1
-APPROX_BOUND_LSB = 0.51  # fixmath.h: "max error 0.51 LSB" for every approximated function
+APPROX_BOUND_LSB = 0.51  # fx_ref.h: "max error 0.51 LSB" for every approximated function
 THETA_MAX_Q29 = 805306368  # 1.5 rad
 Q16, Q23, Q29, Q30 = 16, 23, 29, 30
 HYP = settings(max_examples=400, deadline=None)
@@ -75,9 +78,11 @@ def require_tool(tool: str) -> None:
 def _load() -> Any:
     import cffi
 
+    build_host_library()  # the firmware objects (rebuilt when a source changed)
+    run_make("ref")
     ffi = cffi.FFI()
     ffi.cdef(CDEF)
-    return ffi, ffi.dlopen(str(build_host_library()))
+    return ffi, ffi.dlopen(str(REF_LIBRARY))
 
 
 def lib() -> Any:
@@ -206,19 +211,19 @@ def test_sat_add_sub_neg_abs_exact() -> None:
     pairs = [(a, b) for a in EDGE32 for b in EDGE32]
     pairs += list(zip(vals, reversed(vals), strict=True))
     for a, b in pairs:
-        assert L.fx_add_sat(a, b) == sat32(a + b), (a, b)
-        assert L.fx_sub_sat(a, b) == sat32(a - b), (a, b)
+        assert L.fxr_add_sat(a, b) == sat32(a + b), (a, b)
+        assert L.fxr_sub_sat(a, b) == sat32(a - b), (a, b)
     for a in vals:
-        assert L.fx_neg_sat(a) == sat32(-a)
-        assert L.fx_abs_sat(a) == sat32(abs(a))
+        assert L.fxr_neg_sat(a) == sat32(-a)
+        assert L.fxr_abs_sat(a) == sat32(abs(a))
     for v in [I64_MIN, I64_MAX, 0, I32_MIN - 1, I32_MAX + 1, *log_uniform_int(rng, 3000, 63)]:
-        assert L.fx_sat32(v) == sat32(v), v
+        assert L.fxr_sat32(v) == sat32(v), v
 
 
 @HYP
 @given(st.integers(I64_MIN, I64_MAX), st.integers(-80, 80))
 def test_shift_round_property(v: int, shift: int) -> None:
-    assert lib().fx_shift_round(v, shift) == ref_shift_round(v, shift)
+    assert lib().fxr_shift_round(v, shift) == ref_shift_round(v, shift)
 
 
 def test_shift_round_dense_exact() -> None:
@@ -228,7 +233,7 @@ def test_shift_round_dense_exact() -> None:
     vs += log_uniform_int(rng, 1500, 63)
     vs = [max(I64_MIN, min(I64_MAX, v)) for v in vs]
     shifts = [*range(-70, 71), -(2**31), 2**31 - 1]
-    bad = [(v, s) for v in vs for s in shifts if L.fx_shift_round(v, s) != ref_shift_round(v, s)]
+    bad = [(v, s) for v in vs for s in shifts if L.fxr_shift_round(v, s) != ref_shift_round(v, s)]
     assert not bad, bad[:5]
 
 
@@ -244,12 +249,12 @@ def test_mul_q_dense_exact() -> None:
     bad = []
     for x, y, k in zip(a, b, s, strict=True):
         x, y, k = sat32(x), sat32(y), int(k)
-        if L.fx_mul_q(x, y, k) != ref_shift_round(x * y, k):
+        if L.fxr_mul_q(x, y, k) != ref_shift_round(x * y, k):
             bad.append((x, y, k))
     for x in EDGE32:
         for y in EDGE32:
             for k in (*range(0, 63), -1, -31, 100):
-                if L.fx_mul_q(x, y, k) != ref_shift_round(x * y, k):
+                if L.fxr_mul_q(x, y, k) != ref_shift_round(x * y, k):
                     bad.append((x, y, k))
     assert not bad, bad[:5]
 
@@ -258,13 +263,13 @@ def test_mul_q_dense_exact() -> None:
 @given(I32, I32)
 def test_mul_convenience_property(a: int, b: int) -> None:
     L = lib()
-    assert L.fx_mul_q31(a, b) == ref_shift_round(a * b, 31)
-    assert L.fx_mul_q30(a, b) == ref_shift_round(a * b, 30)
-    assert L.fx_mul_q16(a, b) == ref_shift_round(a * b, 16)
-    assert L.fx_mul_q15(a, b) == ref_shift_round(a * b, 15)
-    assert L.fx_mul_q(a, b, 31) == L.fx_mul_q(b, a, 31)
+    assert L.fxr_mul_q31(a, b) == ref_shift_round(a * b, 31)
+    assert L.fxr_mul_q30(a, b) == ref_shift_round(a * b, 30)
+    assert L.fxr_mul_q16(a, b) == ref_shift_round(a * b, 16)
+    assert L.fxr_mul_q15(a, b) == ref_shift_round(a * b, 15)
+    assert L.fxr_mul_q(a, b, 31) == L.fxr_mul_q(b, a, 31)
     if a != I32_MIN and abs(a * b) < 2**50:  # symmetric rounding: exactly odd
-        assert L.fx_mul_q(-a, b, 20) == -L.fx_mul_q(a, b, 20)
+        assert L.fxr_mul_q(-a, b, 20) == -L.fxr_mul_q(a, b, 20)
 
 
 def test_div_q_dense_exact() -> None:
@@ -276,13 +281,13 @@ def test_div_q_dense_exact() -> None:
     bad = []
     for x, y, k in zip(n, d, s, strict=True):
         x, y, k = sat32(x), sat32(y), int(k)
-        if L.fx_div_q(x, y, k) != ref_div_q(x, y, k):
+        if L.fxr_div_q(x, y, k) != ref_div_q(x, y, k):
             bad.append((x, y, k))
     for x in EDGE32:
         for y in EDGE32:
             for k in (*range(-34, 64, 3), 0, 30, 31, 32, -(2**31), 2**31 - 1):
                 kk = clamp(k, -64, 96)
-                if L.fx_div_q(x, y, k) != ref_div_q(x, y, kk):
+                if L.fxr_div_q(x, y, k) != ref_div_q(x, y, kk):
                     bad.append((x, y, k))
     assert not bad, bad[:5]
 
@@ -290,7 +295,7 @@ def test_div_q_dense_exact() -> None:
 @HYP
 @given(I32, I32, st.integers(-70, 100))
 def test_div_q_property(num: int, den: int, shift: int) -> None:
-    got = lib().fx_div_q(num, den, shift)
+    got = lib().fxr_div_q(num, den, shift)
     assert got == ref_div_q(num, den, shift)
     if den != 0 and abs(got) < I32_MAX:
         # correctly rounded: within half an LSB of the exact quotient
@@ -307,14 +312,14 @@ def test_recip_q_dense_exact() -> None:
     bad = [
         (x, int(a), int(b))
         for x, a, b in zip(xs, qi, qo, strict=True)
-        if L.fx_recip_q(x, int(a), int(b)) != ref_recip_q(x, int(a), int(b))
+        if L.fxr_recip_q(x, int(a), int(b)) != ref_recip_q(x, int(a), int(b))
     ]
     bad += [
         (x, a, b)
         for x in EDGE32
         for a in (0, 15, 16, 30, 31)
         for b in (0, 16, 30)
-        if L.fx_recip_q(x, a, b) != ref_recip_q(x, a, b)
+        if L.fxr_recip_q(x, a, b) != ref_recip_q(x, a, b)
     ]
     assert not bad, bad[:5]
 
@@ -330,14 +335,14 @@ def test_isqrt64_exact() -> None:
     roots = log_uniform_int(rng, 10000, 32, signed=False)
     xs += [min(r * r + d, 2**64 - 1) for r in roots for d in (-1, 0, 1) if r * r + d >= 0]
     xs += list(range(0, 5000))
-    bad = [x for x in xs if L.fx_isqrt64(x) != math.isqrt(x)]
+    bad = [x for x in xs if L.fxr_isqrt64(x) != math.isqrt(x)]
     assert not bad, bad[:5]
 
 
 @HYP
 @given(st.integers(0, 2**64 - 1))
 def test_isqrt64_property(x: int) -> None:
-    assert lib().fx_isqrt64(x) == math.isqrt(x)
+    assert lib().fxr_isqrt64(x) == math.isqrt(x)
 
 
 def test_sqrt_q_whole_domain() -> None:
@@ -349,13 +354,13 @@ def test_sqrt_q_whole_domain() -> None:
     worst = 0.0
     for q in range(0, 32):
         for x in xs:
-            got = L.fx_sqrt_q(x, q)
+            got = L.fxr_sqrt_q(x, q)
             if got != ref_sqrt_qq(x, q, q):
                 bad.append((x, q))
             if x > 0:
                 worst = max(worst, abs(got - math.sqrt(x * 2.0**q)))
     for x in range(-100, 2**15):
-        if L.fx_sqrt_q(x, 16) != ref_sqrt_qq(x, 16, 16):
+        if L.fxr_sqrt_q(x, 16) != ref_sqrt_qq(x, 16, 16):
             bad.append((x, 16))
     assert not bad, bad[:5]
     assert worst <= 0.5 + 1e-6, worst  # q <= 31 never saturates (fixmath.h)
@@ -364,7 +369,7 @@ def test_sqrt_q_whole_domain() -> None:
 @HYP
 @given(I32, st.integers(-80, 80), st.integers(-80, 80))
 def test_sqrt_qq_property(x: int, q_in: int, q_out: int) -> None:
-    assert lib().fx_sqrt_qq(x, q_in, q_out) == ref_sqrt_qq(x, q_in, q_out)
+    assert lib().fxr_sqrt_qq(x, q_in, q_out) == ref_sqrt_qq(x, q_in, q_out)
 
 
 # --------------------------------------------------------------------------------------------
@@ -373,20 +378,20 @@ def test_sqrt_qq_property(x: int, q_in: int, q_out: int) -> None:
 def test_exp_neg_exhaustive() -> None:
     L = lib()
     xs = np.arange(0, 22 * 2**16 + 2000, dtype=np.int64)  # every input up to 22.03
-    out = call(L.fx_exp_neg_q30, xs)
+    out = call(L.fxr_exp_neg_q30, xs)
     assert_bound("exp_neg", xs, out, np.exp(-np.ldexp(xs.astype(np.float64), -Q16)), Q30)
     assert np.all(np.diff(out) <= 0), "exp(-x) must be non-increasing"
     assert out[0] == 2**30 and np.all(out[xs >= 22 * 2**16] == 0)
     tail = np.linspace(22 * 2**16, I32_MAX, 2000).astype(np.int64)
-    assert np.all(call(L.fx_exp_neg_q30, tail) == 0)
+    assert np.all(call(L.fxr_exp_neg_q30, tail) == 0)
     neg = np.linspace(I32_MIN, -1, 2000).astype(np.int64)
-    assert np.all(call(L.fx_exp_neg_q30, neg) == 2**30)  # x < 0 clamped to 0 (documented)
+    assert np.all(call(L.fxr_exp_neg_q30, neg) == 2**30)  # x < 0 clamped to 0 (documented)
 
 
 @HYP
 @given(st.integers(0, 23 * 2**16))
 def test_exp_neg_property(x: int) -> None:
-    got = lib().fx_exp_neg_q30(x)
+    got = lib().fxr_exp_neg_q30(x)
     assert abs(got - math.ldexp(math.exp(-math.ldexp(x, -Q16)), Q30)) <= APPROX_BOUND_LSB
 
 
@@ -394,23 +399,23 @@ def test_tanh_exhaustive() -> None:
     L = lib()
     m = 12 * 2**16 + 1000
     xs = np.arange(-m, m + 1, dtype=np.int64)  # every input with |x| < 12.02, symmetric
-    out = call(L.fx_tanh_q16, xs)
+    out = call(L.fxr_tanh_q16, xs)
     assert_bound("tanh", xs, out, np.tanh(np.ldexp(xs.astype(np.float64), -Q16)), Q30)
     assert np.all(np.diff(out) >= 0), "tanh must be non-decreasing"
     assert np.array_equal(out[::-1], -out), "tanh(-x) must be -tanh(x) bit for bit"
     sat = np.concatenate([np.linspace(12 * 2**16, I32_MAX, 3000), [I32_MAX]]).astype(np.int64)
-    assert np.all(call(L.fx_tanh_q16, sat) == 2**30)
-    assert np.all(call(L.fx_tanh_q16, -sat) == -(2**30))
-    assert L.fx_tanh_q16(I32_MIN) == -(2**30)
+    assert np.all(call(L.fxr_tanh_q16, sat) == 2**30)
+    assert np.all(call(L.fxr_tanh_q16, -sat) == -(2**30))
+    assert L.fxr_tanh_q16(I32_MIN) == -(2**30)
 
 
 @HYP
 @given(I32)
 def test_tanh_property(x: int) -> None:
-    got = lib().fx_tanh_q16(x)
+    got = lib().fxr_tanh_q16(x)
     assert abs(got - math.ldexp(math.tanh(math.ldexp(x, -Q16)), Q30)) <= APPROX_BOUND_LSB
     if x != I32_MIN:
-        assert lib().fx_tanh_q16(-x) == -got
+        assert lib().fxr_tanh_q16(-x) == -got
 
 
 # --------------------------------------------------------------------------------------------
@@ -433,7 +438,7 @@ def _trig_grid() -> np.ndarray:
 def test_sin_cos_cos2_dense(name: str, ref: Callable[[np.ndarray], np.ndarray]) -> None:
     L = lib()
     xs = _trig_grid()
-    out = call(getattr(L, f"fx_{name}_q30"), xs)
+    out = call(getattr(L, f"fxr_{name}_q30"), xs)
     assert_bound(name, xs, out, ref(np.ldexp(xs.astype(np.float64), -Q29)), Q30)
 
 
@@ -442,10 +447,10 @@ def test_sincos_matches_and_symmetry() -> None:
     s, c = F.new("int32_t *"), F.new("int32_t *")
     rng = np.random.default_rng(9)
     for t in [*rng.integers(I32_MIN + 1, I32_MAX, 3000, endpoint=True).tolist(), 0, I32_MAX]:
-        L.fx_sincos_q30(t, s, c)
-        assert (s[0], c[0]) == (L.fx_sin_q30(t), L.fx_cos_q30(t))
-        assert L.fx_sin_q30(-t) == -s[0] and L.fx_cos_q30(-t) == c[0]
-    L.fx_sincos_q30(5, F.NULL, F.NULL)  # NULL outputs are allowed
+        L.fxr_sincos_q30(t, s, c)
+        assert (s[0], c[0]) == (L.fxr_sin_q30(t), L.fxr_cos_q30(t))
+        assert L.fxr_sin_q30(-t) == -s[0] and L.fxr_cos_q30(-t) == c[0]
+    L.fxr_sincos_q30(5, F.NULL, F.NULL)  # NULL outputs are allowed
 
 
 @HYP
@@ -453,9 +458,9 @@ def test_sincos_matches_and_symmetry() -> None:
 def test_trig_property(t: int) -> None:
     L = lib()
     th = math.ldexp(t, -Q29)
-    assert abs(L.fx_sin_q30(t) - math.ldexp(math.sin(th), Q30)) <= APPROX_BOUND_LSB
-    assert abs(L.fx_cos_q30(t) - math.ldexp(math.cos(th), Q30)) <= APPROX_BOUND_LSB
-    assert abs(L.fx_cos2_q30(t) - math.ldexp(math.cos(th) ** 2, Q30)) <= APPROX_BOUND_LSB
+    assert abs(L.fxr_sin_q30(t) - math.ldexp(math.sin(th), Q30)) <= APPROX_BOUND_LSB
+    assert abs(L.fxr_cos_q30(t) - math.ldexp(math.cos(th), Q30)) <= APPROX_BOUND_LSB
+    assert abs(L.fxr_cos2_q30(t) - math.ldexp(math.cos(th) ** 2, Q30)) <= APPROX_BOUND_LSB
 
 
 def _guarded(fn: Callable[[int, Any], int], xs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -474,7 +479,7 @@ def _guarded(fn: Callable[[int, Any], int], xs: np.ndarray) -> tuple[np.ndarray,
 )
 def test_tan_sec2_whole_domain(name: str, ref: Callable[[np.ndarray], np.ndarray]) -> None:
     L = lib()
-    fn = getattr(L, f"fx_{name}_q23")
+    fn = getattr(L, f"fxr_{name}_q23")
     rng = np.random.default_rng(10)
     grid = np.linspace(-THETA_MAX_Q29, THETA_MAX_Q29, 60001).astype(np.int64)
     top = np.arange(THETA_MAX_Q29 - 20000, THETA_MAX_Q29 + 1, dtype=np.int64)
@@ -502,8 +507,8 @@ def test_tan_sec2_whole_domain(name: str, ref: Callable[[np.ndarray], np.ndarray
 @given(st.integers(-THETA_MAX_Q29, THETA_MAX_Q29))
 def test_tan_sec2_property(t: int) -> None:
     th = math.ldexp(t, -Q29)
-    (s1,), (tan_q23,) = _guarded(lib().fx_tan_q23, np.array([t]))
-    (s2,), (sec2_q23,) = _guarded(lib().fx_sec2_q23, np.array([t]))
+    (s1,), (tan_q23,) = _guarded(lib().fxr_tan_q23, np.array([t]))
+    (s2,), (sec2_q23,) = _guarded(lib().fxr_sec2_q23, np.array([t]))
     assert s1 == 0 and s2 == 0
     assert abs(tan_q23 - math.ldexp(math.tan(th), Q23)) <= APPROX_BOUND_LSB
     assert abs(sec2_q23 - math.ldexp(1.0 / math.cos(th) ** 2, Q23)) <= APPROX_BOUND_LSB
@@ -523,7 +528,7 @@ def test_c_tests_under_sanitizers() -> None:
     require_tool("cc")
     proc = _make("test")
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
-    assert re.search(r"^fixmath: \d+ passed, 0 failed$", proc.stdout, re.MULTILINE), proc.stdout
+    assert re.search(r"^fx_ref: \d+ passed, 0 failed$", proc.stdout, re.MULTILINE), proc.stdout
 
 
 def test_m4_library_builds_without_float() -> None:

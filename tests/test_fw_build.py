@@ -162,7 +162,7 @@ def test_firmware_size(capsys: pytest.CaptureFixture[str]) -> None:
     d = json.loads(capsys.readouterr().out)
     task = d["ecu_task"]
     assert 2000 < task["text"] < 20000 and task["data"] == 0 and task["bss"] == 0
-    for obj in ("pabeso.o", "dblf_cfbc.o", "aseha_model.o", "ecu.o", "fx_extra.o"):
+    for obj in ("pabeso.o", "dblf_cfbc.o", "aseha_model.o", "ecu.o", "fixmath.o"):
         assert d["objects"][obj]["text"] > 0
     assert main(["firmware", "size"]) == 0
     text = capsys.readouterr().out

@@ -4,7 +4,7 @@
  */
 #include "aseha_model.h"
 
-#include "fx_extra.h"
+#include "fixmath.h"
 
 /* Guard of L_p + x and L_r - x: 2^-4 m in Q31 (never active for |x| <= 0.1 m, where both
  * are >= 0.080 m); A/V then stays <= 16 1/m (Q26: < 2^30) and their sum fits int32. */
@@ -31,7 +31,7 @@ void aseha_model_reset(aseha_model_t *m)
 static int32_t model_recip_q26(int32_t l_q31)
 {
     const int32_t l = (l_q31 < MODEL_L_MIN_Q31) ? MODEL_L_MIN_Q31 : l_q31;
-    return fxe_sat32(fxe_div_round(fxe_pow2(57U), (int64_t)l));
+    return fx_sat32(fx_div_round(fx_pow2(57U), (int64_t)l));
 }
 
 /* sqrt(max(dP, 0)) in Q18 from dP in Pa (int64 so that no difference can overflow); the
@@ -42,7 +42,7 @@ static int32_t model_sqrt_q18(int64_t dp, uint32_t *seed)
     if (dp > 0)
     {
         const int64_t d = (dp > MODEL_DP_MAX_PA) ? MODEL_DP_MAX_PA : dp;
-        r = fxe_sqrt_round_seeded((uint64_t)d << 36U, seed); /* < 2^61: Q36 Pa -> Q18 */
+        r = fx_sqrt_round_seeded((uint64_t)d << 36U, seed); /* < 2^61: Q36 Pa -> Q18 */
     }
     return (int32_t)r; /* <= sqrt(2^25) 2^18 < 2^31 */
 }
@@ -56,17 +56,17 @@ void aseha_model_base(const aseha_model_t *m, int32_t x_q31, int32_t p_p_pa, int
     t->x = x_q31;
     t->p_p = p_p_pa;
     t->p_r = p_r_pa;
-    t->apvp = model_recip_q26(fxe_sat32((int64_t)c->L_p + (int64_t)x_q31));
-    t->arvr = model_recip_q26(fxe_sat32((int64_t)c->L_r - (int64_t)x_q31));
-    sum_av = fxe_sat32((int64_t)t->apvp + (int64_t)t->arvr);      /* Q26, <= 32 (< 25 in range) */
+    t->apvp = model_recip_q26(fx_sat32((int64_t)c->L_p + (int64_t)x_q31));
+    t->arvr = model_recip_q26(fx_sat32((int64_t)c->L_r - (int64_t)x_q31));
+    sum_av = fx_sat32((int64_t)t->apvp + (int64_t)t->arvr);      /* Q26, <= 32 (< 25 in range) */
     /* alpha_h = -(c_ap A_p/V_p + c_ar A_r/V_r): Q19 x Q26 = Q45 -> Q15 */
-    t->alpha_h = fxe_sat32(-(fxe_mul_rs(c->c_ap, t->apvp, 30U) + fxe_mul_rs(c->c_ar, t->arvr, 30U)));
+    t->alpha_h = fx_sat32(-(fx_mul_rs(c->c_ap, t->apvp, 30U) + fx_mul_rs(c->c_ar, t->arvr, 30U)));
     /* beta_h = -B/m - cl0 (A_p/V_p + A_r/V_r): Q30 x Q26 = Q56 -> Q25 */
-    t->beta_h = fxe_sat32(-(int64_t)c->b_m - fxe_mul_rs(sum_av, c->cl0, 31U));
+    t->beta_h = fx_sat32(-(int64_t)c->b_m - fx_mul_rs(sum_av, c->cl0, 31U));
     /* d_phy = -cl0 g (A_p/V_p + A_r/V_r) + (beta_e/m) c_ep P_r (A_r/V_r):
      *   Q26 x Q26 = Q52 -> Q20;  (Q48 x Q0 -> Q26, <= 12 in range) x Q26 = Q52 -> Q20 */
-    bp = fxe_sat32(fxe_mul_rs(c->bmcep, p_r_pa, 22U));
-    t->d_phy = fxe_sat32(fxe_mul_rs(bp, t->arvr, 32U) - fxe_mul_rs(sum_av, c->clg, 32U));
+    bp = fx_sat32(fx_mul_rs(c->bmcep, p_r_pa, 22U));
+    t->d_phy = fx_sat32(fx_mul_rs(bp, t->arvr, 32U) - fx_mul_rs(sum_av, c->clg, 32U));
     t->gamma_pos = 0;
     t->gamma_neg = 0;
     t->valid = 0U;
@@ -91,8 +91,8 @@ int32_t aseha_model_gamma(aseha_model_t *m, aseha_terms_t *t, int positive)
     }
     /* A_p Psi_1 / V_p + A_r Psi_2 / V_r: Q26 x Q18 = Q44 -> Q14 (< 1.3e5 in range: < 2^31);
      * x gq Q54 -> Q38 */
-    acc = fxe_sat32(fxe_rsr64(((int64_t)t->apvp * (int64_t)s1) + ((int64_t)t->arvr * (int64_t)s2), 30U));
-    g = fxe_sat32(fxe_mul_rs(acc, c->gq, 30U));
+    acc = fx_sat32(fx_rsr64(((int64_t)t->apvp * (int64_t)s1) + ((int64_t)t->arvr * (int64_t)s2), 30U));
+    g = fx_sat32(fx_mul_rs(acc, c->gq, 30U));
     if (positive != 0)
     {
         t->gamma_pos = g;

@@ -6,7 +6,7 @@
 #include "dblf_cfbc.h"
 
 #include "fixmath.h"
-#include "fx_extra.h"
+#include "fixmath.h"
 
 /* exp(-x) is 0 in Q30 for x >= 22 (fixmath.h: fx_exp_neg_q30). */
 #define CTL_EXP_ZERO_Q16 ((uint64_t)22U << 16U)
@@ -41,7 +41,7 @@ void dblf_cfbc_reset(dblf_cfbc_t *c)
     filt_reset(&c->f2);
     comp_reset(&c->c1);
     comp_reset(&c->c2);
-    c->E = FXE_ONE_Q30;
+    c->E = FX_ONE_Q30;
     c->Er = 0;
     c->last_tick = 0U;
     c->have_tick = 0U;
@@ -69,13 +69,13 @@ static void filt_start(dblf_filt_t *f, int32_t a)
 static inline void filt_update(dblf_filt_t *f, const aseha_filt_cfg_t *fc, int32_t a, uint32_t d,
                         uint32_t *fl)
 {
-    const int32_t du = fxe_sat32_f((int64_t)a - (int64_t)f->u_prev, fl, ASEHA_F_CTL_SAT);
-    const int64_t s1 = ((int64_t)fc->P00 * (int64_t)f->x1) + fxe_mul_rs(fc->P01, f->x2, 10U - d)
+    const int32_t du = fx_sat32_f((int64_t)a - (int64_t)f->u_prev, fl, ASEHA_F_CTL_SAT);
+    const int64_t s1 = ((int64_t)fc->P00 * (int64_t)f->x1) + fx_mul_rs(fc->P01, f->x2, 10U - d)
                        + ((int64_t)fc->G00 * (int64_t)a) + ((int64_t)fc->G10 * (int64_t)du);
-    const int64_t s2 = ((int64_t)fc->P10 * (int64_t)f->x1) + fxe_mul_rs(fc->P11, f->x2, 10U - d)
+    const int64_t s2 = ((int64_t)fc->P10 * (int64_t)f->x1) + fx_mul_rs(fc->P11, f->x2, 10U - d)
                        + ((int64_t)fc->G01 * (int64_t)a) + ((int64_t)fc->G11 * (int64_t)du);
-    f->x1 = fxe_sat32_f(fxe_q_ef(s1, &f->r1, 28U), fl, ASEHA_F_CTL_SAT);
-    f->x2 = fxe_sat32_f(fxe_q_ef(s2, &f->r2, 18U + d), fl, ASEHA_F_CTL_SAT);
+    f->x1 = fx_sat32_f(fx_q_ef(s1, &f->r1, 28U), fl, ASEHA_F_CTL_SAT);
+    f->x2 = fx_sat32_f(fx_q_ef(s2, &f->r2, 18U + d), fl, ASEHA_F_CTL_SAT);
     f->u_prev = a;
 }
 
@@ -84,11 +84,11 @@ static inline void filt_update(dblf_filt_t *f, const aseha_filt_cfg_t *fc, int32
 static inline void comp_update(dblf_comp_t *cp, const aseha_comp_cfg_t *cc, int32_t in, uint32_t *fl)
 {
     const int32_t d = (cp->started != 0U)
-                          ? fxe_sat32_f((int64_t)in - (int64_t)cp->in_prev, fl, ASEHA_F_CTL_SAT)
+                          ? fx_sat32_f((int64_t)in - (int64_t)cp->in_prev, fl, ASEHA_F_CTL_SAT)
                           : 0;
-    const int64_t acc = fxe_mul_rs(cc->am1, cp->v, 3U) + fxe_mul_rs(cc->b0, in, 8U)
-                        + fxe_mul_rs(cc->b1, d, 8U);
-    cp->v = fxe_sat32_f((int64_t)cp->v + fxe_q_ef(acc, &cp->r, 31U), fl, ASEHA_F_CTL_SAT);
+    const int64_t acc = fx_mul_rs(cc->am1, cp->v, 3U) + fx_mul_rs(cc->b0, in, 8U)
+                        + fx_mul_rs(cc->b1, d, 8U);
+    cp->v = fx_sat32_f((int64_t)cp->v + fx_q_ef(acc, &cp->r, 31U), fl, ASEHA_F_CTL_SAT);
     cp->in_prev = in;
     cp->started = 1U;
 }
@@ -100,8 +100,8 @@ static int32_t ctl_decay(dblf_cfbc_t *c, uint32_t tick, uint32_t *fl)
     if ((c->have_tick != 0U) && (tick == (c->last_tick + 1U)))
     {
         /* E += (exp(-lambda_c T) - 1) E: Q34 x Q30 = Q64 -> Q61, remainder carried */
-        const int64_t inc = fxe_mul_rs(cfg->k_decay, c->E, 3U);
-        c->E = fxe_sat32((int64_t)c->E + fxe_q_ef(inc, &c->Er, 31U));
+        const int64_t inc = fx_mul_rs(cfg->k_decay, c->E, 3U);
+        c->E = fx_sat32((int64_t)c->E + fx_q_ef(inc, &c->Er, 31U));
     }
     else if ((c->have_tick == 0U) || (tick != c->last_tick))
     {
@@ -156,18 +156,18 @@ void dblf_cfbc_step(dblf_cfbc_t *c, const dblf_in_t *in, const pabeso_est_t *est
     int32_t u;
 
     /* xi1 = x_L - x_d, Q31 m */
-    xi1 = fxe_sat32_f((int64_t)in->x - (int64_t)in->x_d, &fl, ASEHA_F_CTL_SAT);
+    xi1 = fx_sat32_f((int64_t)in->x - (int64_t)in->x_d, &fl, ASEHA_F_CTL_SAT);
 
     /* ---- eq. 12: k and k' ---- */
     if (cfg->adaptive != 0U)
     {
         const int32_t E = ctl_decay(c, in->tick, &fl);                       /* Q30 */
-        const int64_t dec = fxe_mul_rs(cfg->k0, E, 30U);                     /* Q31 m */
-        const int32_t az4 = (est->z[3] < 0) ? fxe_sat32(-(int64_t)est->z[3]) : est->z[3];
-        const int64_t mz = fxe_mul_rs(cfg->mu_c, az4, 31U);                  /* Q42 x Q20 -> Q31 */
+        const int64_t dec = fx_mul_rs(cfg->k0, E, 30U);                     /* Q31 m */
+        const int32_t az4 = (est->z[3] < 0) ? fx_sat32(-(int64_t)est->z[3]) : est->z[3];
+        const int64_t mz = fx_mul_rs(cfg->mu_c, az4, 31U);                  /* Q42 x Q20 -> Q31 */
         /* mu_c sign(z4) z4' with z4' = l4 w^4 e1: Q42 x Q16 = Q58 -> Q29 */
-        const int64_t kr = fxe_mul_rs(cfg->mu_c, est->ge4, 29U);
-        int64_t kd = -fxe_mul_rs(cfg->lambda_c, (int32_t)dec, 28U);          /* Q26 x Q31 -> Q29 */
+        const int64_t kr = fx_mul_rs(cfg->mu_c, est->ge4, 29U);
+        int64_t kd = -fx_mul_rs(cfg->lambda_c, (int32_t)dec, 28U);          /* Q26 x Q31 -> Q29 */
         if (est->z[3] > 0)
         {
             kd += kr;
@@ -180,8 +180,8 @@ void dblf_cfbc_step(dblf_cfbc_t *c, const dblf_in_t *in, const pabeso_est_t *est
         {
             /* sign(0) = 0 */
         }
-        k = fxe_sat32_f(dec + mz + (int64_t)cfg->k_inf, &fl, ASEHA_F_CTL_SAT);
-        k_dot = fxe_sat32_f(kd, &fl, ASEHA_F_CTL_SAT);
+        k = fx_sat32_f(dec + mz + (int64_t)cfg->k_inf, &fl, ASEHA_F_CTL_SAT);
+        k_dot = fx_sat32_f(kd, &fl, ASEHA_F_CTL_SAT);
     }
     else
     {
@@ -195,12 +195,12 @@ void dblf_cfbc_step(dblf_cfbc_t *c, const dblf_in_t *in, const pabeso_est_t *est
     }
 
     /* ---- barrier: 1/k, theta, cos^2, Xi ---- */
-    ik = (int32_t)fxe_div_round(fxe_pow2(51U), (int64_t)k);             /* Q20 1/m, <= 2^30 */
+    ik = (int32_t)fx_div_round(fx_pow2(51U), (int64_t)k);             /* Q20 1/m, <= 2^30 */
     r51 = (int64_t)xi1 * (int64_t)ik;                                        /* xi1/k, Q51 exact */
-    r30 = fxe_sat32_f(fxe_rsr64(r51, 21U), &fl, ASEHA_F_CTL_SAT);           /* Q30, |r| < 2 */
+    r30 = fx_sat32_f(fx_rsr64(r51, 21U), &fl, ASEHA_F_CTL_SAT);           /* Q30, |r| < 2 */
     {
         /* theta = (pi/2) r^2: Q60 x Q30 -> Q29 (int64: no overflow before the clamp) */
-        const int64_t th = fxe_mul64x32((int64_t)r30 * (int64_t)r30, FXE_HALF_PI_Q30, 61U);
+        const int64_t th = fx_mul64x32((int64_t)r30 * (int64_t)r30, FX_HALF_PI_Q30, 61U);
         if (th > (int64_t)cfg->theta_max)
         {
             theta = cfg->theta_max;
@@ -211,68 +211,68 @@ void dblf_cfbc_step(dblf_cfbc_t *c, const dblf_in_t *in, const pabeso_est_t *est
             theta = (int32_t)th;
         }
     }
-    c2 = fxe_cos2_q30(theta);                                                /* Q30 */
+    c2 = fx_cos2_q30(theta);                                                /* Q30 */
     if (c2 < 1)
     {
         c2 = 1; /* unreachable for theta <= 1.5 (c2 >= 0.005); keeps the division defined */
     }
-    sec2 = fxe_sat32(fxe_div_round(fxe_pow2(53U), (int64_t)c2));         /* Q23, <= 200 */
+    sec2 = fx_sat32(fx_div_round(fx_pow2(53U), (int64_t)c2));         /* Q23, <= 200 */
     /* Xi xi1 = (pi/2) xi1 (1/k)^2 sec^2 = (pi/2) (1/k) sec^2 r:  (1/k) sec^2 Q20 x Q23 = Q43
      * exact (< 2^61), x pi/2 Q30 -> Q43, x xi1/k ... = x r51 would need 128 bits: use
      * xi1 (Q31) and (1/k)^2 folded as (pi/2)(1/k) sec^2 x (1/k): Q43 x Q20 -> Q43, x xi1 -> Q22 */
-    xi_g = fxe_mul64x32(fxe_mul64x32((int64_t)ik * (int64_t)sec2, FXE_HALF_PI_Q30, 30U), ik, 20U);
-    xi_xi1 = fxe_sat32_f(fxe_mul64x32(xi_g, xi1, 52U), &fl, ASEHA_F_CTL_SAT); /* Q43 x Q31 -> Q22 */
+    xi_g = fx_mul64x32(fx_mul64x32((int64_t)ik * (int64_t)sec2, FX_HALF_PI_Q30, 30U), ik, 20U);
+    xi_xi1 = fx_sat32_f(fx_mul64x32(xi_g, xi1, 52U), &fl, ASEHA_F_CTL_SAT); /* Q43 x Q31 -> Q22 */
 
     /* ---- eq. 14: alpha1 = x_d' - K1 xi1 (2/pi) k^2 cos^2 + xi1 k'/k, Q29 ---- */
     {
         /* (2 K1/pi) k^2: k^2 Q62 -> Q34 (k < 0.35 m), x Q20 -> Q26; x cos^2 Q30 -> Q26;
          * x xi1 Q31 -> Q29.  xi1 k'/k = r k': Q30 x Q29 -> Q29 */
-        const int32_t kq = fxe_sat32(fxe_mul_rs(k, k, 28U));
-        const int32_t kk1 = fxe_sat32(fxe_mul_rs(kq, cfg->K1p, 28U));
-        const int32_t kk1c = fxe_sat32(fxe_mul_rs(kk1, c2, 30U));
-        const int64_t t1 = fxe_mul_rs(kk1c, xi1, 28U);
-        const int64_t t2 = fxe_mul_rs(r30, k_dot, 30U);
-        alpha1 = fxe_sat32_f((int64_t)in->v_d - t1 + t2, &fl, ASEHA_F_CTL_SAT);
+        const int32_t kq = fx_sat32(fx_mul_rs(k, k, 28U));
+        const int32_t kk1 = fx_sat32(fx_mul_rs(kq, cfg->K1p, 28U));
+        const int32_t kk1c = fx_sat32(fx_mul_rs(kk1, c2, 30U));
+        const int64_t t1 = fx_mul_rs(kk1c, xi1, 28U);
+        const int64_t t2 = fx_mul_rs(r30, k_dot, 30U);
+        alpha1 = fx_sat32_f((int64_t)in->v_d - t1 + t2, &fl, ASEHA_F_CTL_SAT);
     }
 
     /* ---- first command filter and compensator, eq. 21 ---- */
     filt_start(&c->f1, alpha1);
     a1f = c->f1.x1;
     v1 = c->c1.v;
-    xi2 = fxe_sat32_f((int64_t)est->z[1] - (int64_t)a1f - (int64_t)v1, &fl, ASEHA_F_CTL_SAT);
+    xi2 = fx_sat32_f((int64_t)est->z[1] - (int64_t)a1f - (int64_t)v1, &fl, ASEHA_F_CTL_SAT);
     {
         /* all terms in Q49 (each < 2^58), one rounding to Q22 */
         int64_t s;
-        s = fxe_scale64((int64_t)c->f1.x2, 27U);                             /* alpha1f', Q22 -> Q49 */
-        s -= fxe_mul_rs(cfg->c1.rho, v1, 4U);                                /* Q24 x Q29 = Q53 -> Q49 */
-        s += fxe_scale64((int64_t)a1f - (int64_t)alpha1, 20U);               /* Q29 -> Q49 */
-        s -= fxe_scale64((int64_t)xi_xi1, 27U);                              /* Q22 -> Q49 */
-        s -= fxe_scale64((int64_t)est->ge2, 27U);                            /* Q22 -> Q49 */
+        s = fx_scale64((int64_t)c->f1.x2, 27U);                             /* alpha1f', Q22 -> Q49 */
+        s -= fx_mul_rs(cfg->c1.rho, v1, 4U);                                /* Q24 x Q29 = Q53 -> Q49 */
+        s += fx_scale64((int64_t)a1f - (int64_t)alpha1, 20U);               /* Q29 -> Q49 */
+        s -= fx_scale64((int64_t)xi_xi1, 27U);                              /* Q22 -> Q49 */
+        s -= fx_scale64((int64_t)est->ge2, 27U);                            /* Q22 -> Q49 */
         s -= (int64_t)cfg->K2 * (int64_t)xi2;                                /* Q20 x Q29 = Q49 */
-        alpha2 = fxe_sat32_f(fxe_rsr64(s, 27U), &fl, ASEHA_F_CTL_SAT);
+        alpha2 = fx_sat32_f(fx_rsr64(s, 27U), &fl, ASEHA_F_CTL_SAT);
     }
 
     /* ---- second command filter and compensator, eq. 27 ---- */
     filt_start(&c->f2, alpha2);
     a2f = c->f2.x1;
     v2 = c->c2.v;
-    xi3 = fxe_sat32_f((int64_t)est->z[2] - (int64_t)a2f - (int64_t)v2, &fl, ASEHA_F_CTL_SAT);
+    xi3 = fx_sat32_f((int64_t)est->z[2] - (int64_t)a2f - (int64_t)v2, &fl, ASEHA_F_CTL_SAT);
     {
         /* numerator in Q36 (every term < 2^58) */
-        num = -fxe_mul_rs(cfg->K3, xi3, 6U);                                 /* Q42 -> Q36 */
-        num -= fxe_mul_rs(t->alpha_h, est->z[1], 8U);                        /* Q15 x Q29 = Q44 */
-        num -= fxe_mul_rs(t->beta_h, est->z[2], 11U);                        /* Q25 x Q22 = Q47 */
+        num = -fx_mul_rs(cfg->K3, xi3, 6U);                                 /* Q42 -> Q36 */
+        num -= fx_mul_rs(t->alpha_h, est->z[1], 8U);                        /* Q15 x Q29 = Q44 */
+        num -= fx_mul_rs(t->beta_h, est->z[2], 11U);                        /* Q25 x Q22 = Q47 */
         if (cfg->use_dphy != 0U)
         {
-            num -= fxe_scale64((int64_t)t->d_phy, 16U);                      /* Q20 -> Q36 */
+            num -= fx_scale64((int64_t)t->d_phy, 16U);                      /* Q20 -> Q36 */
         }
-        num -= fxe_scale64((int64_t)est->z[3], 16U);                         /* Q20 -> Q36 */
-        num += fxe_scale64((int64_t)c->f2.x2, 20U);                          /* alpha2f': Q16 -> Q36 */
+        num -= fx_scale64((int64_t)est->z[3], 16U);                         /* Q20 -> Q36 */
+        num += fx_scale64((int64_t)c->f2.x2, 20U);                          /* alpha2f': Q16 -> Q36 */
         /* v2' = -rho2 v2 + (alpha2f - alpha2) */
-        num -= fxe_mul_rs(cfg->c2.rho, v2, 10U);                             /* Q46 -> Q36 */
-        num += fxe_scale64((int64_t)a2f - (int64_t)alpha2, 14U);             /* Q22 -> Q36 */
-        num -= fxe_scale64((int64_t)xi2, 7U);                                /* Q29 -> Q36 */
-        num -= fxe_scale64((int64_t)est->ge3, 16U);                          /* Q20 -> Q36 */
+        num -= fx_mul_rs(cfg->c2.rho, v2, 10U);                             /* Q46 -> Q36 */
+        num += fx_scale64((int64_t)a2f - (int64_t)alpha2, 14U);             /* Q22 -> Q36 */
+        num -= fx_scale64((int64_t)xi2, 7U);                                /* Q29 -> Q36 */
+        num -= fx_scale64((int64_t)est->ge3, 16U);                          /* Q20 -> Q36 */
     }
 
     /* ---- u = num / gamma_u(sign num), current limit ---- */
@@ -280,9 +280,9 @@ void dblf_cfbc_step(dblf_cfbc_t *c, const dblf_in_t *in, const pabeso_est_t *est
     if (gamma > 0)
     {
         /* |num| <= 2^60 (1.7e7 m/s^3, far beyond u_max gamma_max = 2e5) keeps 4 num < 2^62 */
-        const int64_t lim = fxe_pow2(60U);
+        const int64_t lim = fx_pow2(60U);
         const int64_t nc = (num > lim) ? lim : ((num < -lim) ? -lim : num);
-        u_raw = fxe_div_round(fxe_scale64(nc, 2U), (int64_t)gamma);          /* Q38 / Q38 -> nA */
+        u_raw = fx_div_round(fx_scale64(nc, 2U), (int64_t)gamma);          /* Q38 / Q38 -> nA */
     }
     else
     {
@@ -306,7 +306,7 @@ void dblf_cfbc_step(dblf_cfbc_t *c, const dblf_in_t *in, const pabeso_est_t *est
 
     /* ---- outputs (before the filters advance) ---- */
     out->u_nA = u;
-    out->u_raw_nA = fxe_sat32(u_raw);
+    out->u_raw_nA = fx_sat32(u_raw);
     out->gamma = gamma;
     out->k = k;
     out->k_dot = k_dot;
@@ -327,8 +327,8 @@ void dblf_cfbc_step(dblf_cfbc_t *c, const dblf_in_t *in, const pabeso_est_t *est
     out->num = num;
 
     /* ---- advance the compensators and command filters to the next tick ---- */
-    comp_update(&c->c1, &cfg->c1, fxe_sat32_f((int64_t)a1f - (int64_t)alpha1, &fl, ASEHA_F_CTL_SAT), &fl);
-    comp_update(&c->c2, &cfg->c2, fxe_sat32_f((int64_t)a2f - (int64_t)alpha2, &fl, ASEHA_F_CTL_SAT), &fl);
+    comp_update(&c->c1, &cfg->c1, fx_sat32_f((int64_t)a1f - (int64_t)alpha1, &fl, ASEHA_F_CTL_SAT), &fl);
+    comp_update(&c->c2, &cfg->c2, fx_sat32_f((int64_t)a2f - (int64_t)alpha2, &fl, ASEHA_F_CTL_SAT), &fl);
     filt_update(&c->f1, &cfg->f1, alpha1, 7U, &fl);
     filt_update(&c->f2, &cfg->f2, alpha2, 6U, &fl);
     out->flags = fl;

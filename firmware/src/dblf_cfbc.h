@@ -20,7 +20,7 @@
  * (remainder carried); a tick that does not follow the previous one re-synchronises E with
  * fx_exp_neg_q30(lambda_c T tick) and sets ASEHA_F_TICK_GAP.  The divisions are 1/k,
  * 1/cos^2 theta and 1/gamma_u (and 1/V_p, 1/V_r in the model); cos^2 is one lean
- * polynomial (fxe_cos2_q30).
+ * polynomial (fx_cos2_q30).
  *
  * <b>Scaling and overflow behaviour</b> (derivations: firmware/README.md):
  *   positions Q31 m (xi1, k, k0 exp, mu|z4|), velocities Q29 m/s (alpha1, chi1 of filter 1,

@@ -6,7 +6,7 @@
 
 #include <string.h>
 
-#include "fx_extra.h"
+#include "fixmath.h"
 
 /* 2^31 / 1e9 in Q29: round(2.147483648 * 2^29). */
 #define ECU_NM_TO_Q31_Q29 ((int32_t)1152921505)
@@ -14,7 +14,7 @@
 /* |x_nm| <= 2^31: |product| < 2^62; Q0 x Q29 -> Q31 (>> 29), saturated */
 static int32_t ecu_nm_to_q31(int32_t x_nm)
 {
-    return fxe_sat32(fxe_mul_rs(x_nm, ECU_NM_TO_Q31_Q29, 29U));
+    return fx_sat32(fx_mul_rs(x_nm, ECU_NM_TO_Q31_Q29, 29U));
 }
 
 int32_t ecu_x_nm_to_q31(int32_t x_nm)
@@ -56,7 +56,7 @@ void ecu_reset(ecu_t *e, const int32_t z0[4])
 /* Clamp v to [lo, hi]; flags bit when clamped. */
 static int32_t ecu_range(int32_t v, int32_t lo, int32_t hi, uint32_t *fl, uint32_t bit)
 {
-    const int32_t r = fxe_clamp32(v, lo, hi);
+    const int32_t r = fx_clamp32(v, lo, hi);
     if (r != v)
     {
         *fl |= bit;

@@ -5,7 +5,7 @@
  *
  * 1. fx_extra error bounds against the C library in double precision (dense sweeps of the
  *    domains the firmware uses; the bounds are the ones derived in firmware/README.md);
- *    fxe_mul64x32 and fxe_sqrt_round exactly, against a 128-bit limb reference.
+ *    fx_mul64x32 and fx_sqrt_round exactly, against a 128-bit limb reference.
  * 2. Extreme but valid inputs (full-scale pressures, x_L = +-0.1 m, z4 at +-2047 m/s^3, the
  *    observer states at their limits, u at its limit): every output stays in its range, nothing
  *    wraps (UBSan would stop on any overflow), and the flags say what saturated.
@@ -26,7 +26,7 @@
 #include "aseha_model.h"
 #include "dblf_cfbc.h"
 #include "ecu.h"
-#include "fx_extra.h"
+#include "fixmath.h"
 #include "pabeso.h"
 
 static int g_passed = 0;
@@ -133,32 +133,32 @@ static void test_mul64x32(void)
         const unsigned sh = (unsigned)(rnd64() % 64U);
         int sat = 0;
         const int64_t want = ref_mul64x32(a, b, sh, &sat);
-        const int64_t got = fxe_mul64x32(a, b, sh);
+        const int64_t got = fx_mul64x32(a, b, sh);
         if (got != want)
         {
             bad++;
         }
     }
     CHECK(bad == 0);
-    CHECK(fxe_mul64x32(INT64_MIN, INT32_MIN, 0U) == INT64_MAX);  /* 2^94: saturates */
-    CHECK(fxe_mul64x32(INT64_MIN, 1, 0U) == -INT64_MAX);         /* |INT64_MIN| saturates */
-    CHECK(fxe_mul64x32(-3, 1, 1U) == -2);                         /* ties away from zero */
-    CHECK(fxe_mul64x32(3, 1, 1U) == 2);
-    CHECK(fxe_mul64x32(1, 1, 63U) == 0);
+    CHECK(fx_mul64x32(INT64_MIN, INT32_MIN, 0U) == INT64_MAX);  /* 2^94: saturates */
+    CHECK(fx_mul64x32(INT64_MIN, 1, 0U) == -INT64_MAX);         /* |INT64_MIN| saturates */
+    CHECK(fx_mul64x32(-3, 1, 1U) == -2);                         /* ties away from zero */
+    CHECK(fx_mul64x32(3, 1, 1U) == 2);
+    CHECK(fx_mul64x32(1, 1, 63U) == 0);
 }
 
 static void test_rsr_and_sat(void)
 {
-    CHECK(fxe_rsr64(3, 1U) == 2);      /* 1.5 -> 2 */
-    CHECK(fxe_rsr64(-3, 1U) == -1);    /* -1.5 -> -1 (ties up) */
-    CHECK(fxe_rsr64(-5, 2U) == -1);    /* -1.25 -> -1 */
-    CHECK(fxe_rsr64(((int64_t)1 << 62) - 1, 62U) == 1);
-    CHECK(fxe_rsr64(-((int64_t)1 << 62) + 1, 62U) == -1);
-    CHECK(fxe_sat32((int64_t)INT32_MAX + 1) == INT32_MAX);
-    CHECK(fxe_sat32((int64_t)INT32_MIN - 1) == INT32_MIN);
-    CHECK(fxe_sat32(INT64_MAX) == INT32_MAX);
-    CHECK(fxe_sat32(INT64_MIN) == INT32_MIN);
-    CHECK(fxe_sat32(-7) == -7);
+    CHECK(fx_rsr64(3, 1U) == 2);      /* 1.5 -> 2 */
+    CHECK(fx_rsr64(-3, 1U) == -1);    /* -1.5 -> -1 (ties up) */
+    CHECK(fx_rsr64(-5, 2U) == -1);    /* -1.25 -> -1 */
+    CHECK(fx_rsr64(((int64_t)1 << 62) - 1, 62U) == 1);
+    CHECK(fx_rsr64(-((int64_t)1 << 62) + 1, 62U) == -1);
+    CHECK(fx_sat32((int64_t)INT32_MAX + 1) == INT32_MAX);
+    CHECK(fx_sat32((int64_t)INT32_MIN - 1) == INT32_MIN);
+    CHECK(fx_sat32(INT64_MAX) == INT32_MAX);
+    CHECK(fx_sat32(INT64_MIN) == INT32_MIN);
+    CHECK(fx_sat32(-7) == -7);
     {
         /* error feedback: the sum of 1000 increments of 1/3 LSB is exact to 0.5 LSB */
         int32_t res = 0;
@@ -166,7 +166,7 @@ static void test_rsr_and_sat(void)
         int i;
         for (i = 0; i < 1000; i++)
         {
-            z += fxe_q_ef(((int64_t)1 << 16) / 3, &res, 16U);
+            z += fx_q_ef(((int64_t)1 << 16) / 3, &res, 16U);
         }
         CHECK(z == 333);
     }
@@ -180,8 +180,8 @@ static void test_sqrt(void)
     for (k = 0; k < 100000; k++)
     {
         const uint64_t n = rnd64() >> (2U + (unsigned)(rnd64() % 62U));
-        const uint64_t r = fxe_sqrt_round(n);
-        const uint64_t r2 = fxe_sqrt_round_seeded(n, &seed);
+        const uint64_t r = fx_sqrt_round(n);
+        const uint64_t r2 = fx_sqrt_round_seeded(n, &seed);
         /* round(sqrt n) = r  <=>  (2r - 1)^2 <= 4n < (2r + 1)^2 (ties cannot occur) */
         const int ok = (r == r2) && ((r == 0U) ? (n == 0U) : ((2U * r - 1U) * (2U * r - 1U) <= 4U * n))
                        && (4U * n < (2U * r + 1U) * (2U * r + 1U));
@@ -195,18 +195,18 @@ static void test_sqrt(void)
         }
     }
     CHECK(bad == 0);
-    CHECK(fxe_sqrt_round(0U) == 0U);
-    CHECK(fxe_sqrt_round(1U) == 1U);
-    CHECK(fxe_sqrt_round(2U) == 1U);
-    CHECK(fxe_sqrt_round(3U) == 2U);
-    CHECK(fxe_sqrt_round(UINT64_MAX) == 2147483648U); /* clamped to 2^62 - 1 */
+    CHECK(fx_sqrt_round(0U) == 0U);
+    CHECK(fx_sqrt_round(1U) == 1U);
+    CHECK(fx_sqrt_round(2U) == 1U);
+    CHECK(fx_sqrt_round(3U) == 2U);
+    CHECK(fx_sqrt_round(UINT64_MAX) == 2147483648U); /* clamped to 2^62 - 1 */
     /* the valve flow range: dP in [0, 2^25) Pa in Q36 */
     {
         uint64_t dp;
         for (dp = 0U; dp < (1U << 25); dp += 997U)
         {
             const double want = sqrt((double)dp) * 262144.0;
-            if (fabs((double)fxe_sqrt_round(dp << 36) - want) > 0.5 + 1e-6)
+            if (fabs((double)fx_sqrt_round(dp << 36) - want) > 0.5 + 1e-6)
             {
                 bad++;
             }
@@ -223,17 +223,17 @@ static void test_cos2(void)
     {
         const double x = ldexp((double)th, -29);
         const double c = cos(x);
-        const double e = fabs((double)fxe_cos2_q30(th) - ldexp(c * c, 30));
+        const double e = fabs((double)fx_cos2_q30(th) - ldexp(c * c, 30));
         if (e > worst)
         {
             worst = e;
         }
     }
-    printf("  fxe_cos2_q30: max error %.3f LSB of Q30 on [0, 1.5]\n", worst);
+    printf("  fx_cos2_q30: max error %.3f LSB of Q30 on [0, 1.5]\n", worst);
     CHECK(worst <= 7.0);
-    CHECK(fxe_cos2_q30(0) == FXE_ONE_Q30);
-    CHECK(fxe_cos2_q30(-5) == FXE_ONE_Q30);                             /* clamped to 0 */
-    CHECK(fxe_cos2_q30(INT32_MAX) == fxe_cos2_q30(805306368));          /* clamped to 1.5 */
+    CHECK(fx_cos2_q30(0) == FX_ONE_Q30);
+    CHECK(fx_cos2_q30(-5) == FX_ONE_Q30);                             /* clamped to 0 */
+    CHECK(fx_cos2_q30(INT32_MAX) == fx_cos2_q30(805306368));          /* clamped to 1.5 */
 }
 
 static void test_tanh(void)
@@ -242,16 +242,16 @@ static void test_tanh(void)
     int32_t x;
     for (x = 0; x < 2113929216; x += 4099)  /* [0, 15.75) in Q27 */
     {
-        const double e = fabs((double)fxe_tanh_q30(x) - ldexp(tanh(ldexp((double)x, -27)), 30));
+        const double e = fabs((double)fx_tanh_q30(x) - ldexp(tanh(ldexp((double)x, -27)), 30));
         if (e > worst)
         {
             worst = e;
         }
     }
-    printf("  fxe_tanh_q30: max error %.3f LSB of Q30 on [0, 16)\n", worst);
+    printf("  fx_tanh_q30: max error %.3f LSB of Q30 on [0, 16)\n", worst);
     CHECK(worst <= 6.0);
-    CHECK(fxe_tanh_q30(-100) == 0);
-    CHECK(fxe_tanh_q30(INT32_MAX) == FXE_ONE_Q30);
+    CHECK(fx_tanh_q30(-100) == 0);
+    CHECK(fx_tanh_q30(INT32_MAX) == FX_ONE_Q30);
 }
 
 static void test_atan(void)
@@ -263,17 +263,17 @@ static void test_atan(void)
         /* t in [0, 2^14) with a log-uniform spread */
         const double t = exp(rndu(-25.0, 9.7));
         const int64_t tq = (int64_t)llround(ldexp(t, 40));
-        const double e = fabs((double)fxe_atan_q30(tq) - ldexp(atan(ldexp((double)tq, -40)), 30));
+        const double e = fabs((double)fx_atan_q30(tq) - ldexp(atan(ldexp((double)tq, -40)), 30));
         if (e > worst)
         {
             worst = e;
         }
     }
-    printf("  fxe_atan_q30: max error %.3f LSB of Q30\n", worst);
+    printf("  fx_atan_q30: max error %.3f LSB of Q30\n", worst);
     CHECK(worst <= 6.0);
-    CHECK(fxe_atan_q30(0) == 0);
-    CHECK(fxe_atan_q30(-1) == 0);
-    CHECK(fxe_atan_q30(INT64_MAX) <= FXE_HALF_PI_Q30);
+    CHECK(fx_atan_q30(0) == 0);
+    CHECK(fx_atan_q30(-1) == 0);
+    CHECK(fx_atan_q30(INT64_MAX) <= FX_HALF_PI_Q30);
 }
 
 /* ---- 2-4. the ECU task ---- */
