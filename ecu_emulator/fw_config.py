@@ -17,11 +17,16 @@ The command-filter and compensator coefficients come from ``reference/filters.py
 
 from __future__ import annotations
 
+import ast
 import math
+import re
 from collections.abc import Callable
+from functools import cache
+from pathlib import Path
 from typing import Any
 
 from ecu_emulator.config import ConfigError, ParamSet
+from ecu_emulator.firmware_build import FIRMWARE_DIR
 from ecu_emulator.reference.filters import CommandFilter, Compensator
 from plant_sim.params import PlantParams
 
@@ -47,6 +52,49 @@ FILTER_COEF_LIMITS = {
     "G11": 2048.0,
 }
 
+PABESO_H = FIRMWARE_DIR / "src" / "pabeso.h"
+_DEFINE = re.compile(r"^\s*#define\s+(PABESO_\w+)\s+(.+?)\s*(?:/\*.*)?$")
+
+
+def _eval_define(expr: str, known: dict[str, int]) -> int:
+    """Value of a #define body made of unsigned literals, earlier names, + and - (and parentheses)."""
+    tree = ast.parse(re.sub(r"\b(\d+)[Uu]\b", r"\1", expr), mode="eval")
+
+    def ev(n: ast.expr) -> int:
+        if isinstance(n, ast.Constant) and isinstance(n.value, int):
+            return n.value
+        if isinstance(n, ast.Name) and n.id in known:
+            return known[n.id]
+        if isinstance(n, ast.BinOp) and isinstance(n.op, ast.Add | ast.Sub):
+            a, b = ev(n.left), ev(n.right)
+            return a + b if isinstance(n.op, ast.Add) else a - b
+        raise ValueError(f"{PABESO_H.name}: cannot evaluate #define body {expr!r}")
+
+    return ev(tree.body)
+
+
+@cache
+def header_formats(path: Path = PABESO_H) -> dict[str, int]:
+    """The observer's fixed Q formats (``#define PABESO_*`` of firmware/src/pabeso.h)."""
+    out: dict[str, int] = {}
+    for line in path.read_text().splitlines():
+        m = _DEFINE.match(line)
+        if m:
+            out[m.group(1)] = _eval_define(m.group(2), out)
+    return out
+
+
+def _fmt(name: str) -> int:
+    return header_formats()[f"PABESO_{name}"]
+
+
+# RK4 increment formats of z1..z4 and the formats of the controller's gain products (pabeso.h):
+# every shift of pabeso_gains()/obs_products()/pabeso_propagate() must lie in [1, 62]
+_Q_INC = tuple(_fmt(f"Q_INC{i}") for i in range(1, 5))
+_Q_GE = (None, _fmt("Q_GE2"), _fmt("Q_GE3"), _fmt("Q_GE4"))
+_Q_W, _Q_L, _Q_H, _Q_E1 = _fmt("Q_W"), _fmt("Q_L"), _fmt("Q_H"), _fmt("Q_E1")
+
+
 # field -> (Q format, unit, meaning); Q None for plain integers
 FIELDS: dict[str, tuple[int | None, str, str]] = {
     "version": (None, "", "layout version"),
@@ -64,14 +112,14 @@ FIELDS: dict[str, tuple[int | None, str, str]] = {
     "model.P_s": (0, "Pa", "supply pressure"),
     "model.P_0": (0, "Pa", "return pressure"),
     "obs.law": (None, "", "0 PABESO, 1 SESO, 2 VBESO"),
-    "obs.h": (39, "s", "sample period T"),
-    "obs.l": (28, "", "l1..l4"),
+    "obs.h": (_Q_H, "s", "sample period T"),
+    "obs.l": (_Q_L, "", "l1..l4"),
     "obs.q_w": (None, "", "Q formats of w^i"),
     "obs.q_g": (None, "", "Q formats of l_i w^i"),
     "obs.q_hg": (None, "", "Q formats of T l_i w^i"),
-    "obs.w_min": (23, "rad/s", ""),
-    "obs.w_max": (23, "rad/s", ""),
-    "obs.w_span": (23, "rad/s", "w_max - w_min"),
+    "obs.w_min": (_Q_W, "rad/s", ""),
+    "obs.w_max": (_Q_W, "rad/s", ""),
+    "obs.w_span": (_Q_W, "rad/s", "w_max - w_min"),
     "obs.A_ratio": (31, "", "A_r / A_p"),
     "obs.P_nom": (4, "Pa", ""),
     "obs.delta_P": (4, "Pa", ""),
@@ -190,10 +238,6 @@ def _compensator(path: str, rho: float, T: float, disc: Any, _fx: Fx = _fx) -> d
     }
 
 
-# RK4 increment formats of z1..z4 and the formats of the controller's gain products
-# (pabeso.c): every shift of pabeso_gains()/obs_products()/pabeso_propagate() must lie in [1, 62]
-_Q_INC = (47, 45, 38, 36)
-_Q_GE = (None, 22, 20, 16)
 
 
 def _q_for(max_value: float) -> int:
@@ -203,19 +247,19 @@ def _q_for(max_value: float) -> int:
 
 def gain_formats(l: tuple[float, ...], w_max: float, T: float) -> tuple[list[int], list[int], list[int]]:
     """Q formats of w^i, G_i = l_i w^i and T G_i (int32) for w <= w_max (aseha_obs_cfg_t.q_w, q_g, q_hg)."""
-    q_w = [23] + [_q_for(w_max ** (i + 1)) for i in range(1, 4)]
+    q_w = [_Q_W] + [_q_for(w_max ** (i + 1)) for i in range(1, 4)]
     q_g = [_q_for(max(abs(l[i]), 1e-9) * w_max ** (i + 1)) for i in range(4)]
     q_hg = [_q_for(max(abs(l[i]), 1e-9) * w_max ** (i + 1) * T) for i in range(4)]
     shifts = {}
     for i in range(4):
         if i > 0:
-            shifts[f"w^{i + 1}"] = q_w[i - 1] + 23 - q_w[i]
-        shifts[f"l{i + 1} w^{i + 1}"] = q_w[i] + 28 - q_g[i]
-        shifts[f"T l{i + 1} w^{i + 1}"] = q_g[i] + 39 - q_hg[i]
-        shifts[f"T l{i + 1} w^{i + 1} e1"] = q_hg[i] + 31 - _Q_INC[i]
+            shifts[f"w^{i + 1}"] = q_w[i - 1] + _Q_W - q_w[i]
+        shifts[f"l{i + 1} w^{i + 1}"] = q_w[i] + _Q_L - q_g[i]
+        shifts[f"T l{i + 1} w^{i + 1}"] = q_g[i] + _Q_H - q_hg[i]
+        shifts[f"T l{i + 1} w^{i + 1} e1"] = q_hg[i] + _Q_E1 - _Q_INC[i]
         ge = _Q_GE[i]
         if ge is not None:
-            shifts[f"l{i + 1} w^{i + 1} e1"] = q_g[i] + 31 - ge
+            shifts[f"l{i + 1} w^{i + 1} e1"] = q_g[i] + _Q_E1 - ge
     for name, sh in shifts.items():
         _check(1 <= sh <= 62, f"observer (l, w_max) / ecu.T: product {name}", f"shift {sh} outside [1, 62]")
     for name, q in (("q_w", q_w), ("q_g", q_g), ("q_hg", q_hg)):

@@ -178,3 +178,19 @@ def test_instructions_per_step_regression_guard() -> None:
     res = bench_sil.run(full=False)
     for case, limit in MAX_INSTR_PER_STEP.items():
         assert 500 < res[case]["ecu_step"] < limit, (case, res[case])
+
+
+def test_generator_reads_the_observer_formats_from_pabeso_h(tmp_path: Path) -> None:
+    from ecu_emulator import fw_config
+
+    f = fw_config.header_formats()
+    # the RK4 increment formats are the state formats plus the extra bits (pabeso.h), as used
+    assert [f[f"PABESO_Q_INC{i}"] for i in range(1, 5)] == [f[f"PABESO_Q_Z{i}"] + f["PABESO_XB"] for i in range(1, 5)]
+    assert fw_config._Q_INC == (47, 45, 38, 36) and fw_config.FIELDS["obs.h"][0] == f["PABESO_Q_H"]
+    hdr = tmp_path / "pabeso.h"
+    hdr.write_text("#define PABESO_H\n#define PABESO_Q_A 3U /**< a */\n#define PABESO_Q_B (PABESO_Q_A + 4U)\n")
+    assert fw_config.header_formats(hdr) == {"PABESO_Q_A": 3, "PABESO_Q_B": 7}
+    bad = tmp_path / "bad.h"
+    bad.write_text("#define PABESO_Q_C (1U << 2U)\n")
+    with pytest.raises(ValueError, match="cannot evaluate"):
+        fw_config.header_formats(bad)

@@ -27,7 +27,7 @@ void aseha_model_reset(aseha_model_t *m)
     }
 }
 
-/* 1 / L in Q26 from L in Q31 (L >= 2^-7 m): round(2^57 / L). */
+/* 1 / L in Q26 from L in Q31 (L guarded at >= MODEL_L_MIN_Q31 = 2^-4 m): round(2^57 / L). */
 static int32_t model_recip_q26(int32_t l_q31)
 {
     const int32_t l = (l_q31 < MODEL_L_MIN_Q31) ? MODEL_L_MIN_Q31 : l_q31;

@@ -12,7 +12,7 @@
  *
  * <b>Scaling and overflow behaviour:</b>
  *   x Q31 m (the caller clamps |x| <= 0.1 m, so L_p + x and L_r - x lie in [0.080, 0.281] m;
- *   they are additionally guarded at >= 2^-7 m so no input can divide by <= 0),
+ *   they are additionally guarded at >= 2^-4 m so no input can divide by <= 0),
  *   pressures Q0 Pa (caller clamps to [0, 25 MPa]; pressure drops are clamped to
  *   [0, 2^25 - 1] Pa before the square root, as the float model's max(dP, 0)),
  *   A/V Q26 1/m (<= 12.4 over the stroke: 2^57 / (L + x) by one rounded 64-bit division each),

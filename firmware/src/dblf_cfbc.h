@@ -26,10 +26,9 @@
  *   positions Q31 m (xi1, k, k0 exp, mu|z4|), velocities Q29 m/s (alpha1, chi1 of filter 1,
  *   v1, xi2, k'), accelerations Q22 m/s^2 (alpha2, chi1 of filter 2, chi2 of filter 1, v2,
  *   xi3, Xi xi1), jerks Q16 m/s^3 (chi2 of filter 2),
- *   1/k Q20 1/m, theta Q29 rad, cos^2 Q30, 1/cos^2 Q23, Xi Q24 1/s^2 (int64), the numerator
- *   of eq. 27 Q36 m/s^3 (int64), gamma_u Q38 (m/s^3)/nA, u in nA (Q0).  Sums are formed in
- *   int64 and rounded
- *   once; every stored signal saturates to its format (ASEHA_F_CTL_SAT), never wraps; u is
+ *   1/k Q20 1/m, theta Q29 rad, cos^2 Q30, 1/cos^2 Q23, Xi = (pi/2) (1/k)^2 sec^2 Q43
+ *   (int64), the numerator of eq. 27 Q36 m/s^3 (int64), gamma_u Q38 (m/s^3)/nA, u in nA
+ *   (Q0).  Sums are formed in int64 and rounded once; every stored signal saturates to its format (ASEHA_F_CTL_SAT), never wraps; u is
  *   clamped at u_max (ASEHA_F_U_SAT); gamma_u <= 0 gives u = 0 (ASEHA_F_GAMMA_ZERO).
  */
 #ifndef DBLF_CFBC_H

@@ -7,9 +7,6 @@
 
 #include "fixmath.h"
 
-/* Extra fraction bits of the RK4 increments over the state formats. */
-#define OBS_XB 16U
-
 void pabeso_init(pabeso_t *o, const aseha_obs_cfg_t *cfg)
 {
     const int32_t z0[4] = {0, 0, 0, 0};
@@ -47,12 +44,12 @@ void pabeso_gains(const aseha_obs_cfg_t *cfg, int32_t w_q23, int32_t G[4], int32
     wp[0] = w_q23;
     for (i = 1U; i < 4U; i++)
     {
-        wp[i] = fx_sat32(fx_mul_rs(wp[i - 1U], w_q23, (cfg->q_w[i - 1U] + 23U) - cfg->q_w[i]));
+        wp[i] = fx_sat32(fx_mul_rs(wp[i - 1U], w_q23, (cfg->q_w[i - 1U] + PABESO_Q_W) - cfg->q_w[i]));
     }
     for (i = 0U; i < 4U; i++)
     {
-        G[i] = fx_sat32(fx_mul_rs(wp[i], cfg->l[i], (cfg->q_w[i] + 28U) - cfg->q_g[i]));
-        HG[i] = fx_sat32(fx_mul_rs(G[i], cfg->h, (cfg->q_g[i] + 39U) - cfg->q_hg[i]));
+        G[i] = fx_sat32(fx_mul_rs(wp[i], cfg->l[i], (cfg->q_w[i] + PABESO_Q_L) - cfg->q_g[i]));
+        HG[i] = fx_sat32(fx_mul_rs(G[i], cfg->h, (cfg->q_g[i] + PABESO_Q_H) - cfg->q_hg[i]));
     }
 }
 
@@ -60,9 +57,9 @@ void pabeso_gains(const aseha_obs_cfg_t *cfg, int32_t w_q23, int32_t G[4], int32
 static void obs_products(const aseha_obs_cfg_t *cfg, const int32_t G[4], int32_t e1,
                          pabeso_est_t *est, uint32_t *fl)
 {
-    est->ge2 = fx_sat32_f(fx_mul_rs(G[1], e1, cfg->q_g[1] + 9U), fl, ASEHA_F_OBS_SAT);
-    est->ge3 = fx_sat32_f(fx_mul_rs(G[2], e1, cfg->q_g[2] + 11U), fl, ASEHA_F_OBS_SAT);
-    est->ge4 = fx_sat32_f(fx_mul_rs(G[3], e1, cfg->q_g[3] + 15U), fl, ASEHA_F_OBS_SAT);
+    est->ge2 = fx_sat32_f(fx_mul_rs(G[1], e1, (cfg->q_g[1] + PABESO_Q_E1) - PABESO_Q_GE2), fl, ASEHA_F_OBS_SAT);
+    est->ge3 = fx_sat32_f(fx_mul_rs(G[2], e1, (cfg->q_g[2] + PABESO_Q_E1) - PABESO_Q_GE3), fl, ASEHA_F_OBS_SAT);
+    est->ge4 = fx_sat32_f(fx_mul_rs(G[3], e1, (cfg->q_g[3] + PABESO_Q_E1) - PABESO_Q_GE4), fl, ASEHA_F_OBS_SAT);
 }
 
 void pabeso_gain_products(const aseha_obs_cfg_t *cfg, int32_t w_q23, int32_t e1_q31,
@@ -204,7 +201,7 @@ static inline int32_t obs_update(int32_t z, int64_t a, int64_t b, int64_t c, int
                                  int32_t *res, uint32_t *fl)
 {
     const int64_t inc = fx_div_round(a + (2 * (b + c)) + d, 6);
-    return fx_sat32_f((int64_t)z + fx_q_ef(inc, res, OBS_XB), fl, ASEHA_F_OBS_SAT);
+    return fx_sat32_f((int64_t)z + fx_q_ef(inc, res, PABESO_XB), fl, ASEHA_F_OBS_SAT);
 }
 
 void pabeso_propagate(pabeso_t *o, const aseha_terms_t *t, int32_t gamma_q38, int32_t u_nA)
@@ -218,28 +215,28 @@ void pabeso_propagate(pabeso_t *o, const aseha_terms_t *t, int32_t gamma_q38, in
      * T l_i w^i e1 = HG_i e1: Q(q_hg) x Q31 -> Q47, Q45, Q38, Q36 (the generator guarantees
      * every shift q_hg + 31 - Q >= 1) */
     const int32_t e1 = o->e1;
-    const int64_t C1 = fx_mul_rs(o->HG[0], e1, (c->q_hg[0] + 31U) - 47U);
-    const int64_t C2 = fx_mul_rs(o->HG[1], e1, (c->q_hg[1] + 31U) - 45U);
-    const int64_t C4 = fx_mul_rs(o->HG[3], e1, (c->q_hg[3] + 31U) - 36U);
+    const int64_t C1 = fx_mul_rs(o->HG[0], e1, (c->q_hg[0] + PABESO_Q_E1) - PABESO_Q_INC1);
+    const int64_t C2 = fx_mul_rs(o->HG[1], e1, (c->q_hg[1] + PABESO_Q_E1) - PABESO_Q_INC2);
+    const int64_t C4 = fx_mul_rs(o->HG[3], e1, (c->q_hg[3] + PABESO_Q_E1) - PABESO_Q_INC4);
     /* T gamma u: (Q39 x Q38 -> Q46) x Q0 -> Q38 (T gamma < 3.1e-5 /nA: fits Q46);
      * T d_phy: Q39 x Q20 -> Q38 */
     const int32_t hg = fx_sat32(fx_mul_rs(h, gamma_q38, 31U));
     const int64_t C3 = fx_mul_rs(hg, u_nA, 8U) + fx_mul_rs(h, t->d_phy, 21U)
-                       + fx_mul_rs(o->HG[2], e1, (c->q_hg[2] + 31U) - 38U);
+                       + fx_mul_rs(o->HG[2], e1, (c->q_hg[2] + PABESO_Q_E1) - PABESO_Q_INC3);
     const int32_t z2 = o->z[1];
     const int32_t z3 = o->z[2];
     const int32_t z4 = o->z[3];
     /* the fourth increment is C4 at every stage: z4 + C4/2 and z4 + C4 (Q36 -> Q20) */
-    const int32_t z4h = fx_sat32((int64_t)z4 + fx_rsr64(C4, OBS_XB + 1U));
-    const int32_t z4f = fx_sat32((int64_t)z4 + fx_rsr64(C4, OBS_XB));
+    const int32_t z4h = fx_sat32((int64_t)z4 + fx_rsr64(C4, PABESO_XB + 1U));
+    const int32_t z4f = fx_sat32((int64_t)z4 + fx_rsr64(C4, PABESO_XB));
     /* stage states are rounded to the state formats and saturated (never wrap) */
     const obs_stage_t k1 = obs_stage(h, hal, hbe, z2, z3, z4, C1, C2, C3);
-    const obs_stage_t k2 = obs_stage(h, hal, hbe, fx_sat32((int64_t)z2 + fx_rsr64(k1.d2, OBS_XB + 1U)),
-                                     fx_sat32((int64_t)z3 + fx_rsr64(k1.d3, OBS_XB + 1U)), z4h, C1, C2, C3);
-    const obs_stage_t k3 = obs_stage(h, hal, hbe, fx_sat32((int64_t)z2 + fx_rsr64(k2.d2, OBS_XB + 1U)),
-                                     fx_sat32((int64_t)z3 + fx_rsr64(k2.d3, OBS_XB + 1U)), z4h, C1, C2, C3);
-    const obs_stage_t k4 = obs_stage(h, hal, hbe, fx_sat32((int64_t)z2 + fx_rsr64(k3.d2, OBS_XB)),
-                                     fx_sat32((int64_t)z3 + fx_rsr64(k3.d3, OBS_XB)), z4f, C1, C2, C3);
+    const obs_stage_t k2 = obs_stage(h, hal, hbe, fx_sat32((int64_t)z2 + fx_rsr64(k1.d2, PABESO_XB + 1U)),
+                                     fx_sat32((int64_t)z3 + fx_rsr64(k1.d3, PABESO_XB + 1U)), z4h, C1, C2, C3);
+    const obs_stage_t k3 = obs_stage(h, hal, hbe, fx_sat32((int64_t)z2 + fx_rsr64(k2.d2, PABESO_XB + 1U)),
+                                     fx_sat32((int64_t)z3 + fx_rsr64(k2.d3, PABESO_XB + 1U)), z4h, C1, C2, C3);
+    const obs_stage_t k4 = obs_stage(h, hal, hbe, fx_sat32((int64_t)z2 + fx_rsr64(k3.d2, PABESO_XB)),
+                                     fx_sat32((int64_t)z3 + fx_rsr64(k3.d3, PABESO_XB)), z4f, C1, C2, C3);
     o->z[0] = obs_update(o->z[0], k1.d1, k2.d1, k3.d1, k4.d1, &o->zr[0], &o->flags);
     o->z[1] = obs_update(z2, k1.d2, k2.d2, k3.d2, k4.d2, &o->zr[1], &o->flags);
     o->z[2] = obs_update(z3, k1.d3, k2.d3, k3.d3, k4.d3, &o->zr[2], &o->flags);

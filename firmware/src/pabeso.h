@@ -21,7 +21,7 @@
  *   e1 Q31 m, w, w_d Q23 rad/s, P_L Q4 Pa.
  *   Gains (recomputed only when w changes, from exact 64/96-bit powers of w): G_i = l_i w^i and
  *   T G_i as int32 in Q formats chosen per configuration by the generator so that the
- *   largest value (at w_max) uses 30-31 bits (default: G Q24/Q16/Q12/Q8, T G Q33/Q26/Q22/Q18;
+ *   largest value (at w_max) uses 30 bits (default: G Q22/Q16/Q12/Q8, T G Q32/Q26/Q22/Q18;
  *   relative precision at w_min = 15 rad/s better than 4e-8).  Gain products: exact
  *   32 x 32 -> 64-bit products, rounded once: l2 w^2 e1 Q22 m/s^2, l3 w^3 e1 Q20 m/s^3,
  *   l4 w^4 e1 Q16 m/s^4 (controller, saturated) and T l_i w^i e1 in the RK4 increment
@@ -40,6 +40,33 @@
 
 #include "aseha_config.h"
 #include "aseha_model.h"
+
+/* ---------------------------------------------------------------------------------------
+ * Fixed formats of the observer (read by ecu_emulator/fw_config.py, which chooses the
+ * per-configuration formats q_w, q_g, q_hg so that every shift formed from these lies in
+ * [1, 62]; each value is a Q format, i.e. a number of fraction bits)
+ * ------------------------------------------------------------------------------------- */
+
+#define PABESO_Q_W  23U /**< w, w_d, w_min, w_max: Q23 rad/s */
+#define PABESO_Q_L  28U /**< l_i (aseha_obs_cfg_t.l): Q28 */
+#define PABESO_Q_H  39U /**< T (aseha_obs_cfg_t.h): Q39 s */
+#define PABESO_Q_E1 31U /**< e1 = x_L - z1: Q31 m */
+
+#define PABESO_Q_Z1 31U /**< z1: Q31 m */
+#define PABESO_Q_Z2 29U /**< z2: Q29 m/s */
+#define PABESO_Q_Z3 22U /**< z3: Q22 m/s^2 */
+#define PABESO_Q_Z4 20U /**< z4: Q20 m/s^3 */
+
+/** Extra fraction bits of the RK4 increments (and remainders) over the state formats. */
+#define PABESO_XB 16U
+#define PABESO_Q_INC1 (PABESO_Q_Z1 + PABESO_XB) /**< T z1' increments: Q47 m */
+#define PABESO_Q_INC2 (PABESO_Q_Z2 + PABESO_XB) /**< T z2' increments: Q45 m/s */
+#define PABESO_Q_INC3 (PABESO_Q_Z3 + PABESO_XB) /**< T z3' increments: Q38 m/s^2 */
+#define PABESO_Q_INC4 (PABESO_Q_Z4 + PABESO_XB) /**< T z4' increments: Q36 m/s^3 */
+
+#define PABESO_Q_GE2 22U /**< l2 w^2 e1: Q22 m/s^2 */
+#define PABESO_Q_GE3 20U /**< l3 w^3 e1: Q20 m/s^3 */
+#define PABESO_Q_GE4 16U /**< l4 w^4 e1: Q16 m/s^4 */
 
 /** Estimate at one tick (what the controller uses). */
 typedef struct
@@ -69,8 +96,8 @@ typedef struct
     int32_t e1;      /**< Q31 m      held innovation */
     /* gains of the last bandwidth (recomputed only when w changes) */
     int32_t g_w;     /**< Q23 rad/s  bandwidth of G, HG (0: none yet) */
-    int32_t G[4];    /**< l_i w^i in Q(cfg->q_g[i]) (default Q24 1/s, Q16, Q12, Q8) */
-    int32_t HG[4];   /**< T l_i w^i in Q(cfg->q_hg[i]) (default Q33, Q26, Q22, Q18) */
+    int32_t G[4];    /**< l_i w^i in Q(cfg->q_g[i]) (default Q22 1/s, Q16, Q12, Q8) */
+    int32_t HG[4];   /**< T l_i w^i in Q(cfg->q_hg[i]) (default Q32, Q26, Q22, Q18) */
     uint32_t flags;  /**< saturation flags of the current tick */
 } pabeso_t;
 

@@ -1,9 +1,9 @@
 /*
  * test_ecu.c - plain-C tests of the ECU task (ecu.c, pabeso.c, dblf_cfbc.c, aseha_model.c)
- * and of the lean primitives of fx_extra.c, run under -fsanitize=undefined,address by
+ * and of the lean primitives of fixmath.c, run under -fsanitize=undefined,address by
  * `make -C firmware test` (the Makefile links every src/ object).
  *
- * 1. fx_extra error bounds against the C library in double precision (dense sweeps of the
+ * 1. fixmath error bounds against the C library in double precision (dense sweeps of the
  *    domains the firmware uses; the bounds are the ones derived in firmware/README.md);
  *    fx_mul64x32 and fx_sqrt_round exactly, against a 128-bit limb reference.
  * 2. Extreme but valid inputs (full-scale pressures, x_L = +-0.1 m, z4 at +-2047 m/s^3, the
@@ -69,7 +69,7 @@ static double rndu(double lo, double hi)
     return lo + (hi - lo) * ((double)(rnd64() >> 11) / 9007199254740992.0);
 }
 
-/* ---- 1. fx_extra ---- */
+/* ---- 1. fixmath ---- */
 
 /* |a| * |b| as a 96-bit value in three 32-bit limbs (schoolbook), then round(. / 2^sh). */
 static int64_t ref_mul64x32(int64_t a, int32_t b, unsigned sh, int *sat)
