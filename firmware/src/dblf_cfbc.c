@@ -126,48 +126,22 @@ static int32_t ctl_decay(dblf_cfbc_t *c, uint32_t tick, uint32_t *fl)
     return c->E;
 }
 
-void dblf_cfbc_step(dblf_cfbc_t *c, const dblf_in_t *in, const pabeso_est_t *est,
-                    aseha_model_t *m, aseha_terms_t *t, dblf_out_t *out)
+/* ---- eq. 12: k = k0 exp(-lambda_c t) + mu_c |z4| + k_inf and k', clamped at k_min ---- */
+static void ctl_barrier_k(dblf_cfbc_t *c, uint32_t tick, const pabeso_est_t *est, dblf_out_t *w,
+                          uint32_t *fl)
 {
     const aseha_ctl_cfg_t *cfg = c->cfg;
-    uint32_t fl = 0U;
-    int32_t xi1;
     int32_t k;
     int32_t k_dot;
-    int32_t ik;
-    int64_t r51;     /* xi1 / k, Q51 */
-    int32_t r30;
-    int32_t theta;
-    int32_t c2;
-    int32_t sec2;
-    int64_t xi_g;
-    int32_t xi_xi1;
-    int32_t alpha1;
-    int32_t a1f;
-    int32_t v1;
-    int32_t xi2;
-    int32_t alpha2;
-    int32_t a2f;
-    int32_t v2;
-    int32_t xi3;
-    int64_t num;
-    int32_t gamma;
-    int64_t u_raw;
-    int32_t u;
-
-    /* xi1 = x_L - x_d, Q31 m */
-    xi1 = fx_sat32_f((int64_t)in->x - (int64_t)in->x_d, &fl, ASEHA_F_CTL_SAT);
-
-    /* ---- eq. 12: k and k' ---- */
     if (cfg->adaptive != 0U)
     {
-        const int32_t E = ctl_decay(c, in->tick, &fl);                       /* Q30 */
-        const int64_t dec = fx_mul_rs(cfg->k0, E, 30U);                     /* Q31 m */
+        const int32_t E = ctl_decay(c, tick, fl);                          /* Q30 */
+        const int64_t dec = fx_mul_rs(cfg->k0, E, 30U);                    /* Q31 m */
         const int32_t az4 = (est->z[3] < 0) ? fx_sat32(-(int64_t)est->z[3]) : est->z[3];
-        const int64_t mz = fx_mul_rs(cfg->mu_c, az4, 31U);                  /* Q42 x Q20 -> Q31 */
+        const int64_t mz = fx_mul_rs(cfg->mu_c, az4, 31U);                 /* Q42 x Q20 -> Q31 */
         /* mu_c sign(z4) z4' with z4' = l4 w^4 e1: Q42 x Q16 = Q58 -> Q29 */
         const int64_t kr = fx_mul_rs(cfg->mu_c, est->ge4, 29U);
-        int64_t kd = -fx_mul_rs(cfg->lambda_c, (int32_t)dec, 28U);          /* Q26 x Q31 -> Q29 */
+        int64_t kd = -fx_mul_rs(cfg->lambda_c, (int32_t)dec, 28U);         /* Q26 x Q31 -> Q29 */
         if (est->z[3] > 0)
         {
             kd += kr;
@@ -180,8 +154,8 @@ void dblf_cfbc_step(dblf_cfbc_t *c, const dblf_in_t *in, const pabeso_est_t *est
         {
             /* sign(0) = 0 */
         }
-        k = fx_sat32_f(dec + mz + (int64_t)cfg->k_inf, &fl, ASEHA_F_CTL_SAT);
-        k_dot = fx_sat32_f(kd, &fl, ASEHA_F_CTL_SAT);
+        k = fx_sat32_f(dec + mz + (int64_t)cfg->k_inf, fl, ASEHA_F_CTL_SAT);
+        k_dot = fx_sat32_f(kd, fl, ASEHA_F_CTL_SAT);
     }
     else
     {
@@ -191,92 +165,133 @@ void dblf_cfbc_step(dblf_cfbc_t *c, const dblf_in_t *in, const pabeso_est_t *est
     if (k < cfg->k_min)
     {
         k = cfg->k_min;
-        fl |= ASEHA_F_K_MIN;
+        *fl |= ASEHA_F_K_MIN;
     }
+    w->k = k;
+    w->k_dot = k_dot;
+}
 
-    /* ---- barrier: 1/k, theta, cos^2, Xi ---- */
-    ik = (int32_t)fx_div_round(fx_pow2(51U), (int64_t)k);             /* Q20 1/m, <= 2^30 */
-    r51 = (int64_t)xi1 * (int64_t)ik;                                        /* xi1/k, Q51 exact */
-    r30 = fx_sat32_f(fx_rsr64(r51, 21U), &fl, ASEHA_F_CTL_SAT);           /* Q30, |r| < 2 */
+/* ---- eq. 18: theta = (pi/2) (xi1/k)^2 (clamped), cos^2 theta and Xi xi1; returns xi1/k
+ * in Q30 (|r| < 2) for eq. 14 ---- */
+static int32_t ctl_theta_xi(const aseha_ctl_cfg_t *cfg, dblf_out_t *w, uint32_t *fl)
+{
+    const int32_t xi1 = w->xi1;
+    /* 1/k Q20 1/m, <= 2^30 (k >= k_min = 2^-10 m) */
+    const int32_t ik = (int32_t)fx_div_round(fx_pow2(51U), (int64_t)w->k);
+    const int64_t r51 = (int64_t)xi1 * (int64_t)ik;                         /* xi1/k, Q51 exact */
+    const int32_t r30 = fx_sat32_f(fx_rsr64(r51, 21U), fl, ASEHA_F_CTL_SAT); /* Q30, |r| < 2 */
+    /* theta = (pi/2) r^2: Q60 x Q30 -> Q29 (int64: no overflow before the clamp) */
+    const int64_t th = fx_mul64x32((int64_t)r30 * (int64_t)r30, FX_HALF_PI_Q30, 61U);
+    int32_t c2;
+    int32_t sec2;
+    int64_t xi_g;
+    if (th > (int64_t)cfg->theta_max)
     {
-        /* theta = (pi/2) r^2: Q60 x Q30 -> Q29 (int64: no overflow before the clamp) */
-        const int64_t th = fx_mul64x32((int64_t)r30 * (int64_t)r30, FX_HALF_PI_Q30, 61U);
-        if (th > (int64_t)cfg->theta_max)
-        {
-            theta = cfg->theta_max;
-            fl |= ASEHA_F_BARRIER;
-        }
-        else
-        {
-            theta = (int32_t)th;
-        }
+        w->theta = cfg->theta_max;
+        *fl |= ASEHA_F_BARRIER;
     }
-    c2 = fx_cos2_q30(theta);                                                /* Q30 */
+    else
+    {
+        w->theta = (int32_t)th;
+    }
+    c2 = fx_cos2_q30(w->theta);                                             /* Q30 */
     if (c2 < 1)
     {
         c2 = 1; /* unreachable for theta <= 1.5 (c2 >= 0.005); keeps the division defined */
     }
-    sec2 = fx_sat32(fx_div_round(fx_pow2(53U), (int64_t)c2));         /* Q23, <= 200 */
-    /* Xi xi1 = (pi/2) xi1 (1/k)^2 sec^2 = (pi/2) (1/k) sec^2 r:  (1/k) sec^2 Q20 x Q23 = Q43
-     * exact (< 2^61), x pi/2 Q30 -> Q43, x xi1/k ... = x r51 would need 128 bits: use
-     * xi1 (Q31) and (1/k)^2 folded as (pi/2)(1/k) sec^2 x (1/k): Q43 x Q20 -> Q43, x xi1 -> Q22 */
+    sec2 = fx_sat32(fx_div_round(fx_pow2(53U), (int64_t)c2));               /* Q23, <= 200 */
+    /* Xi xi1 = (pi/2) xi1 (1/k)^2 sec^2: (1/k) sec^2 Q20 x Q23 = Q43 exact (< 2^61),
+     * x pi/2 (Q30) -> Q43, x 1/k (Q20) -> Q43 (Xi), x xi1 (Q31) -> Q22 m/s^2 */
     xi_g = fx_mul64x32(fx_mul64x32((int64_t)ik * (int64_t)sec2, FX_HALF_PI_Q30, 30U), ik, 20U);
-    xi_xi1 = fx_sat32_f(fx_mul64x32(xi_g, xi1, 52U), &fl, ASEHA_F_CTL_SAT); /* Q43 x Q31 -> Q22 */
+    w->c2 = c2;
+    w->xi_xi1 = fx_sat32_f(fx_mul64x32(xi_g, xi1, 52U), fl, ASEHA_F_CTL_SAT);
+    return r30;
+}
 
-    /* ---- eq. 14: alpha1 = x_d' - K1 xi1 (2/pi) k^2 cos^2 + xi1 k'/k, Q29 ---- */
-    {
-        /* (2 K1/pi) k^2: k^2 Q62 -> Q34 (k < 0.35 m), x Q20 -> Q26; x cos^2 Q30 -> Q26;
-         * x xi1 Q31 -> Q29.  xi1 k'/k = r k': Q30 x Q29 -> Q29 */
-        const int32_t kq = fx_sat32(fx_mul_rs(k, k, 28U));
-        const int32_t kk1 = fx_sat32(fx_mul_rs(kq, cfg->K1p, 28U));
-        const int32_t kk1c = fx_sat32(fx_mul_rs(kk1, c2, 30U));
-        const int64_t t1 = fx_mul_rs(kk1c, xi1, 28U);
-        const int64_t t2 = fx_mul_rs(r30, k_dot, 30U);
-        alpha1 = fx_sat32_f((int64_t)in->v_d - t1 + t2, &fl, ASEHA_F_CTL_SAT);
-    }
+/* ---- eq. 14: alpha1 = x_d' - K1 xi1 (2/pi) k^2 cos^2 theta + xi1 k'/k, Q29 m/s ---- */
+static void ctl_alpha1(const aseha_ctl_cfg_t *cfg, int32_t v_d, int32_t r30, dblf_out_t *w,
+                       uint32_t *fl)
+{
+    /* (2 K1/pi) k^2: k^2 Q62 -> Q34 (k < 0.35 m), x Q20 -> Q26; x cos^2 Q30 -> Q26;
+     * x xi1 Q31 -> Q29.  xi1 k'/k = r k': Q30 x Q29 -> Q29 */
+    const int32_t kq = fx_sat32(fx_mul_rs(w->k, w->k, 28U));
+    const int32_t kk1 = fx_sat32(fx_mul_rs(kq, cfg->K1p, 28U));
+    const int32_t kk1c = fx_sat32(fx_mul_rs(kk1, w->c2, 30U));
+    const int64_t t1 = fx_mul_rs(kk1c, w->xi1, 28U);
+    const int64_t t2 = fx_mul_rs(r30, w->k_dot, 30U);
+    w->alpha1 = fx_sat32_f((int64_t)v_d - t1 + t2, fl, ASEHA_F_CTL_SAT);
+}
 
-    /* ---- first command filter and compensator, eq. 21 ---- */
-    filt_start(&c->f1, alpha1);
+/* ---- eqs. 17 and 21: first command filter and compensator, xi2 and alpha2 (Q22) ---- */
+static void ctl_alpha2(dblf_cfbc_t *c, const pabeso_est_t *est, dblf_out_t *w, uint32_t *fl)
+{
+    const aseha_ctl_cfg_t *cfg = c->cfg;
+    int32_t a1f;
+    int32_t v1;
+    int32_t xi2;
+    int64_t s;
+    filt_start(&c->f1, w->alpha1);
     a1f = c->f1.x1;
     v1 = c->c1.v;
-    xi2 = fx_sat32_f((int64_t)est->z[1] - (int64_t)a1f - (int64_t)v1, &fl, ASEHA_F_CTL_SAT);
-    {
-        /* all terms in Q49 (each < 2^58), one rounding to Q22 */
-        int64_t s;
-        s = fx_scale64((int64_t)c->f1.x2, 27U);                             /* alpha1f', Q22 -> Q49 */
-        s -= fx_mul_rs(cfg->c1.rho, v1, 4U);                                /* Q24 x Q29 = Q53 -> Q49 */
-        s += fx_scale64((int64_t)a1f - (int64_t)alpha1, 20U);               /* Q29 -> Q49 */
-        s -= fx_scale64((int64_t)xi_xi1, 27U);                              /* Q22 -> Q49 */
-        s -= fx_scale64((int64_t)est->ge2, 27U);                            /* Q22 -> Q49 */
-        s -= (int64_t)cfg->K2 * (int64_t)xi2;                                /* Q20 x Q29 = Q49 */
-        alpha2 = fx_sat32_f(fx_rsr64(s, 27U), &fl, ASEHA_F_CTL_SAT);
-    }
+    xi2 = fx_sat32_f((int64_t)est->z[1] - (int64_t)a1f - (int64_t)v1, fl, ASEHA_F_CTL_SAT);
+    /* all terms in Q49 (each < 2^58), one rounding to Q22 */
+    s = fx_scale64((int64_t)c->f1.x2, 27U);                                /* alpha1f', Q22 -> Q49 */
+    s -= fx_mul_rs(cfg->c1.rho, v1, 4U);                                   /* Q24 x Q29 = Q53 -> Q49 */
+    s += fx_scale64((int64_t)a1f - (int64_t)w->alpha1, 20U);               /* Q29 -> Q49 */
+    s -= fx_scale64((int64_t)w->xi_xi1, 27U);                              /* Q22 -> Q49 */
+    s -= fx_scale64((int64_t)est->ge2, 27U);                               /* Q22 -> Q49 */
+    s -= (int64_t)cfg->K2 * (int64_t)xi2;                                  /* Q20 x Q29 = Q49 */
+    w->alpha1f = a1f;
+    w->alpha1fd = c->f1.x2;
+    w->v1 = v1;
+    w->xi2 = xi2;
+    w->alpha2 = fx_sat32_f(fx_rsr64(s, 27U), fl, ASEHA_F_CTL_SAT);
+}
 
-    /* ---- second command filter and compensator, eq. 27 ---- */
-    filt_start(&c->f2, alpha2);
+/* ---- eq. 23 and the numerator of eq. 27: second command filter and compensator, xi3, v2'
+ * (Q36 m/s^3, int64) ---- */
+static void ctl_numerator(dblf_cfbc_t *c, const aseha_terms_t *t, const pabeso_est_t *est,
+                          dblf_out_t *w, uint32_t *fl)
+{
+    const aseha_ctl_cfg_t *cfg = c->cfg;
+    int32_t a2f;
+    int32_t v2;
+    int32_t xi3;
+    int64_t num;
+    filt_start(&c->f2, w->alpha2);
     a2f = c->f2.x1;
     v2 = c->c2.v;
-    xi3 = fx_sat32_f((int64_t)est->z[2] - (int64_t)a2f - (int64_t)v2, &fl, ASEHA_F_CTL_SAT);
+    xi3 = fx_sat32_f((int64_t)est->z[2] - (int64_t)a2f - (int64_t)v2, fl, ASEHA_F_CTL_SAT);
+    /* numerator in Q36 (every term < 2^58) */
+    num = -fx_mul_rs(cfg->K3, xi3, 6U);                                    /* Q42 -> Q36 */
+    num -= fx_mul_rs(t->alpha_h, est->z[1], 8U);                           /* Q15 x Q29 = Q44 */
+    num -= fx_mul_rs(t->beta_h, est->z[2], 11U);                           /* Q25 x Q22 = Q47 */
+    if (cfg->use_dphy != 0U)
     {
-        /* numerator in Q36 (every term < 2^58) */
-        num = -fx_mul_rs(cfg->K3, xi3, 6U);                                 /* Q42 -> Q36 */
-        num -= fx_mul_rs(t->alpha_h, est->z[1], 8U);                        /* Q15 x Q29 = Q44 */
-        num -= fx_mul_rs(t->beta_h, est->z[2], 11U);                        /* Q25 x Q22 = Q47 */
-        if (cfg->use_dphy != 0U)
-        {
-            num -= fx_scale64((int64_t)t->d_phy, 16U);                      /* Q20 -> Q36 */
-        }
-        num -= fx_scale64((int64_t)est->z[3], 16U);                         /* Q20 -> Q36 */
-        num += fx_scale64((int64_t)c->f2.x2, 20U);                          /* alpha2f': Q16 -> Q36 */
-        /* v2' = -rho2 v2 + (alpha2f - alpha2) */
-        num -= fx_mul_rs(cfg->c2.rho, v2, 10U);                             /* Q46 -> Q36 */
-        num += fx_scale64((int64_t)a2f - (int64_t)alpha2, 14U);             /* Q22 -> Q36 */
-        num -= fx_scale64((int64_t)xi2, 7U);                                /* Q29 -> Q36 */
-        num -= fx_scale64((int64_t)est->ge3, 16U);                          /* Q20 -> Q36 */
+        num -= fx_scale64((int64_t)t->d_phy, 16U);                         /* Q20 -> Q36 */
     }
+    num -= fx_scale64((int64_t)est->z[3], 16U);                            /* Q20 -> Q36 */
+    num += fx_scale64((int64_t)c->f2.x2, 20U);                             /* alpha2f': Q16 -> Q36 */
+    /* v2' = -rho2 v2 + (alpha2f - alpha2) */
+    num -= fx_mul_rs(cfg->c2.rho, v2, 10U);                                /* Q46 -> Q36 */
+    num += fx_scale64((int64_t)a2f - (int64_t)w->alpha2, 14U);             /* Q22 -> Q36 */
+    num -= fx_scale64((int64_t)w->xi2, 7U);                                /* Q29 -> Q36 */
+    num -= fx_scale64((int64_t)est->ge3, 16U);                             /* Q20 -> Q36 */
+    w->alpha2f = a2f;
+    w->alpha2fd = c->f2.x2;
+    w->v2 = v2;
+    w->xi3 = xi3;
+    w->num = num;
+}
 
-    /* ---- u = num / gamma_u(sign num), current limit ---- */
-    gamma = aseha_model_gamma(m, t, (num >= 0) ? 1 : 0);
+/* ---- eq. 27: u = num / gamma_u(sign num) in nA, current limit ---- */
+static void ctl_command(const aseha_ctl_cfg_t *cfg, aseha_model_t *m, aseha_terms_t *t,
+                        dblf_out_t *w, uint32_t *fl)
+{
+    const int64_t num = w->num;
+    const int32_t gamma = aseha_model_gamma(m, t, (num >= 0) ? 1 : 0);
+    int64_t u_raw;
+    int32_t u;
     if (gamma > 0)
     {
         /* |num| <= 2^60 (1.7e7 m/s^3, far beyond u_max gamma_max = 2e5) keeps 4 num < 2^62 */
@@ -287,49 +302,56 @@ void dblf_cfbc_step(dblf_cfbc_t *c, const dblf_in_t *in, const pabeso_est_t *est
     else
     {
         u_raw = 0;
-        fl |= ASEHA_F_GAMMA_ZERO;
+        *fl |= ASEHA_F_GAMMA_ZERO;
     }
     if (u_raw > (int64_t)cfg->u_max_nA)
     {
         u = cfg->u_max_nA;
-        fl |= ASEHA_F_U_SAT;
+        *fl |= ASEHA_F_U_SAT;
     }
     else if (u_raw < -(int64_t)cfg->u_max_nA)
     {
         u = -cfg->u_max_nA;
-        fl |= ASEHA_F_U_SAT;
+        *fl |= ASEHA_F_U_SAT;
     }
     else
     {
         u = (int32_t)u_raw;
     }
+    w->gamma = gamma;
+    w->u_nA = u;
+    w->u_raw_nA = fx_sat32(u_raw);
+}
 
-    /* ---- outputs (before the filters advance) ---- */
-    out->u_nA = u;
-    out->u_raw_nA = fx_sat32(u_raw);
-    out->gamma = gamma;
-    out->k = k;
-    out->k_dot = k_dot;
-    out->xi1 = xi1;
-    out->theta = theta;
-    out->c2 = c2;
-    out->xi_xi1 = xi_xi1;
-    out->alpha1 = alpha1;
-    out->alpha1f = a1f;
-    out->alpha2 = alpha2;
-    out->alpha1fd = c->f1.x2;
-    out->alpha2f = a2f;
-    out->alpha2fd = c->f2.x2;
-    out->xi2 = xi2;
-    out->xi3 = xi3;
-    out->v1 = v1;
-    out->v2 = v2;
-    out->num = num;
+/* ---- advance the compensators and command filters to the next tick ---- */
+static void ctl_advance(dblf_cfbc_t *c, const dblf_out_t *w, uint32_t *fl)
+{
+    const aseha_ctl_cfg_t *cfg = c->cfg;
+    const int32_t d1 = fx_sat32_f((int64_t)w->alpha1f - (int64_t)w->alpha1, fl, ASEHA_F_CTL_SAT);
+    comp_update(&c->c1, &cfg->c1, d1, fl);
+    {
+        const int32_t d2 =
+            fx_sat32_f((int64_t)w->alpha2f - (int64_t)w->alpha2, fl, ASEHA_F_CTL_SAT);
+        comp_update(&c->c2, &cfg->c2, d2, fl);
+    }
+    filt_update(&c->f1, &cfg->f1, w->alpha1, 7U, fl);
+    filt_update(&c->f2, &cfg->f2, w->alpha2, 6U, fl);
+}
 
-    /* ---- advance the compensators and command filters to the next tick ---- */
-    comp_update(&c->c1, &cfg->c1, fx_sat32_f((int64_t)a1f - (int64_t)alpha1, &fl, ASEHA_F_CTL_SAT), &fl);
-    comp_update(&c->c2, &cfg->c2, fx_sat32_f((int64_t)a2f - (int64_t)alpha2, &fl, ASEHA_F_CTL_SAT), &fl);
-    filt_update(&c->f1, &cfg->f1, alpha1, 7U, &fl);
-    filt_update(&c->f2, &cfg->f2, alpha2, 6U, &fl);
+void dblf_cfbc_step(dblf_cfbc_t *c, const dblf_in_t *in, const pabeso_est_t *est,
+                    aseha_model_t *m, aseha_terms_t *t, dblf_out_t *out)
+{
+    uint32_t fl = 0U;
+    int32_t r30;
+    /* xi1 = x_L - x_d, Q31 m; every field of out is written by the steps below */
+    out->xi1 = fx_sat32_f((int64_t)in->x - (int64_t)in->x_d, &fl, ASEHA_F_CTL_SAT);
+    ctl_barrier_k(c, in->tick, est, out, &fl);
+    r30 = ctl_theta_xi(c->cfg, out, &fl);
+    ctl_alpha1(c->cfg, in->v_d, r30, out, &fl);
+    ctl_alpha2(c, est, out, &fl);
+    ctl_numerator(c, t, est, out, &fl);
+    ctl_command(c->cfg, m, t, out, &fl);
+    /* the outputs are the signals before the filters advance */
+    ctl_advance(c, out, &fl);
     out->flags = fl;
 }
