@@ -9,6 +9,9 @@
 #   make check-nofloat  fail if floating point can reach the M4 firmware (see below)
 #   make size           arm-none-eabi-size of the M4 objects and of the gc-linked image
 #   make misra          cppcheck + MISRA C:2012 addon on src/ (see MISRA.md)
+#   make format         clang-format -i on src/ and tests/ (.clang-format; not the generated
+#                       generated/ and src/aseha_config_default.c)
+#   make format-check   fail if clang-format would change a file of src/ or tests/
 #   make clean
 #
 # Every src/*.c and generated/*.c (the cantools CAN codec) is picked up automatically.
@@ -160,6 +163,20 @@ size: m4 $(M4_GC_ELF)
 misra:
 	$(CPPCHECK) --version
 	$(CPPCHECK) $(MISRA_FLAGS) $(MISRA_SRC)
+
+# ---- style ---------------------------------------------------------------------------------
+CLANG_FORMAT ?= clang-format
+# aseha_config_default.c is generated (tools/gen_fw_config.py --check keeps it current)
+FORMAT_FILES := $(filter-out $(SRC_DIR)/aseha_config_default.c,\
+                  $(sort $(wildcard $(SRC_DIR)/*.[ch] $(TEST_DIR)/*.[ch])))
+
+format:
+	$(CLANG_FORMAT) -i $(FORMAT_FILES)
+
+format-check:
+	$(CLANG_FORMAT) --version
+	$(CLANG_FORMAT) --dry-run --Werror $(FORMAT_FILES)
+	@echo "format-check: OK ($(words $(FORMAT_FILES)) files)"
 
 # ---- misc ----------------------------------------------------------------------------------
 clean:

@@ -254,7 +254,7 @@ def test_defaults_and_layout(c: CLib) -> None:
 
 def _header_constants() -> dict[str, int]:
     text = HEADER.read_text()
-    found = re.findall(r"^#define (ECU_CAN_\w+) \(\(\w+\)(-?\d+)u?\)", text, flags=re.MULTILINE)
+    found = re.findall(r"^#define (ECU_CAN_\w+)\s+\(\(\w+\)(-?\d+)u?\)", text, flags=re.MULTILINE)
     return {name: int(val) for name, val in found}
 
 

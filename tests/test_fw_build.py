@@ -194,3 +194,16 @@ def test_generator_reads_the_observer_formats_from_pabeso_h(tmp_path: Path) -> N
     bad.write_text("#define PABESO_Q_C (1U << 2U)\n")
     with pytest.raises(ValueError, match="cannot evaluate"):
         fw_config.header_formats(bad)
+
+
+def test_firmware_c_style_is_clang_formatted(tmp_path: Path) -> None:
+    """`make -C firmware format-check` (firmware/.clang-format on src/, tests/) passes; a misformatted file fails."""
+    sup.require_tool("make")
+    sup.require_tool("clang-format")  # skips on a developer machine, fails under CI=true
+    proc = firmware_build.run_make("format-check", check=False)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    bad = tmp_path / "bad.c"
+    bad.write_text("int f(int x){if(x){return 1;}return 0;}\n")
+    style = f"--style=file:{firmware_build.FIRMWARE_DIR / '.clang-format'}"
+    proc = subprocess.run(["clang-format", style, "--dry-run", "--Werror", str(bad)], capture_output=True, text=True)
+    assert proc.returncode != 0 and "clang-format-violations" in proc.stderr

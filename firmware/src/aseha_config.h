@@ -26,17 +26,18 @@
 /** Eq. 6 model terms (nominal plant, Remark-2 leakage). */
 typedef struct
 {
-    int32_t L_p;      /**< Q31 m      V_p0 / A_p: 1/V_p = (1/A_p) / (L_p + x)            */
-    int32_t L_r;      /**< Q31 m      V_r0 / A_r: 1/V_r = (1/A_r) / (L_r - x)            */
-    int32_t c_ap;     /**< Q19 m/s^2  (beta_e/m) A_p + (B/m) cl0  (alpha_h = -c_ap/(L_p+x) - c_ar/(L_r-x)) */
-    int32_t c_ar;     /**< Q19 m/s^2  (beta_e/m) A_r + (B/m) cl0                         */
-    int32_t b_m;      /**< Q25 1/s    B / m                                               */
-    int32_t cl0;      /**< Q30 m/s    2 beta_e c_ip / (A_p + A_r): cl = cl0 (1/(L_p+x) + 1/(L_r-x)) */
-    int32_t clg;      /**< Q26 m^2/s^3 cl0 * g                                            */
-    int32_t bmcep;    /**< Q48 1/(Pa s^3) (beta_e/m) c_ep, times A_r/V_r * P_r [m/s^3]   */
-    int32_t gq;       /**< Q54 (m^2/s^3)/(nA sqrt(Pa))  (beta_e/m) k_t k_sv * 1e-9         */
-    int32_t P_s;      /**< Q0 Pa      supply pressure                                     */
-    int32_t P_0;      /**< Q0 Pa      return pressure                                     */
+    int32_t L_p;   /**< Q31 m      V_p0 / A_p: 1/V_p = (1/A_p) / (L_p + x)            */
+    int32_t L_r;   /**< Q31 m      V_r0 / A_r: 1/V_r = (1/A_r) / (L_r - x)            */
+    int32_t c_ap;  /**< Q19 m/s^2  (beta_e/m) A_p + (B/m) cl0  (alpha_h = -c_ap/(L_p+x) -
+                      c_ar/(L_r-x)) */
+    int32_t c_ar;  /**< Q19 m/s^2  (beta_e/m) A_r + (B/m) cl0                         */
+    int32_t b_m;   /**< Q25 1/s    B / m                                               */
+    int32_t cl0;   /**< Q30 m/s    2 beta_e c_ip / (A_p + A_r): cl = cl0 (1/(L_p+x) + 1/(L_r-x)) */
+    int32_t clg;   /**< Q26 m^2/s^3 cl0 * g                                            */
+    int32_t bmcep; /**< Q48 1/(Pa s^3) (beta_e/m) c_ep, times A_r/V_r * P_r [m/s^3]   */
+    int32_t gq;    /**< Q54 (m^2/s^3)/(nA sqrt(Pa))  (beta_e/m) k_t k_sv * 1e-9         */
+    int32_t P_s;   /**< Q0 Pa      supply pressure                                     */
+    int32_t P_0;   /**< Q0 Pa      return pressure                                     */
 } aseha_model_cfg_t;
 
 /** Observer (eq. 10, RK4 step with the innovation held) and its bandwidth laws (eqs. 7-9). */
@@ -45,7 +46,8 @@ typedef struct
     uint32_t law;     /**< ASEHA_LAW_PABESO | _SESO | _VBESO                              */
     int32_t h;        /**< Q39 s      sample period T                                      */
     int32_t l[4];     /**< Q28        l1..l4 of K(w) = [l1 w, l2 w^2, l3 w^3, l4 w^4]      */
-    uint32_t q_w[4];  /**< Q formats of w^i (int32), chosen from w_max: w_max^i < 2^(30 - q); q_w[0] = 23 */
+    uint32_t q_w[4];  /**< Q formats of w^i (int32), chosen from w_max: w_max^i < 2^(30 - q); q_w[0]
+                         = 23 */
     uint32_t q_g[4];  /**< Q formats of G_i = l_i w^i (int32), chosen likewise                */
     uint32_t q_hg[4]; /**< Q formats of T G_i (int32), chosen likewise                       */
     int32_t w_min;    /**< Q23 rad/s                                                       */
@@ -75,44 +77,44 @@ typedef struct
  *  P10, G01, G11 in 1/s (|.| <= 2048). */
 typedef struct
 {
-    int32_t P00;      /**< Q28        */
-    int32_t P01;      /**< Q38 s      */
-    int32_t P10;      /**< Q18 1/s    */
-    int32_t P11;      /**< Q28        */
-    int32_t G00;      /**< Q28        */
-    int32_t G01;      /**< Q18 1/s    */
-    int32_t G10;      /**< Q28        */
-    int32_t G11;      /**< Q18 1/s    */
+    int32_t P00; /**< Q28        */
+    int32_t P01; /**< Q38 s      */
+    int32_t P10; /**< Q18 1/s    */
+    int32_t P11; /**< Q28        */
+    int32_t G00; /**< Q28        */
+    int32_t G01; /**< Q18 1/s    */
+    int32_t G10; /**< Q28        */
+    int32_t G11; /**< Q18 1/s    */
 } aseha_filt_cfg_t;
 
 /** Exact discretization of one first-order compensator v' = -rho v + in:
  *  v+ = v + (a - 1) v + b0 in_k + b1 (in_k - in_{k-1}). */
 typedef struct
 {
-    int32_t rho;      /**< Q24 1/s                                                         */
-    int32_t am1;      /**< Q34        exp(-rho T) - 1 (negative, rho T < 0.12)             */
-    int32_t b0;       /**< Q39 s                                                           */
-    int32_t b1;       /**< Q39 s                                                           */
+    int32_t rho; /**< Q24 1/s                                                         */
+    int32_t am1; /**< Q34        exp(-rho T) - 1 (negative, rho T < 0.12)             */
+    int32_t b0;  /**< Q39 s                                                           */
+    int32_t b1;  /**< Q39 s                                                           */
 } aseha_comp_cfg_t;
 
 /** DBLF-CFBC (eqs. 11-27); FBLF and ABLF as flags. */
 typedef struct
 {
-    uint32_t adaptive;  /**< 1: k(t) of eq. 12 (DBLF-CFBC, ABLF); 0: k = k_fixed (FBLF)  */
-    uint32_t use_dphy;  /**< 1: d_phy in eq. 27 (DBLF-CFBC, FBLF); 0: ABLF               */
-    int32_t K1p;        /**< Q20 1/s    2 K1 / pi                                        */
-    int32_t K2;         /**< Q20 1/s                                                      */
-    int32_t K3;         /**< Q20 1/s                                                      */
-    int32_t k0;         /**< Q31 m                                                        */
-    int32_t lambda_c;   /**< Q26 1/s                                                      */
-    int32_t k_decay;    /**< Q34        exp(-lambda_c T) - 1 (increment form, > -0.125)  */
-    int32_t lambda_T;   /**< Q36        lambda_c T (re-synchronisation after a tick gap)  */
-    int32_t mu_c;       /**< Q42 m/(m/s^3)                                                */
-    int32_t k_inf;      /**< Q31 m                                                        */
-    int32_t k_fixed;    /**< Q31 m                                                        */
-    int32_t k_min;      /**< Q31 m      lower guard of k: 2^-10 m (1/k in Q20 stays < 2^30)  */
-    int32_t theta_max;  /**< Q29 rad    (<= 1.5)                                          */
-    int32_t u_max_nA;   /**< Q0 nA                                                        */
+    uint32_t adaptive;   /**< 1: k(t) of eq. 12 (DBLF-CFBC, ABLF); 0: k = k_fixed (FBLF)  */
+    uint32_t use_dphy;   /**< 1: d_phy in eq. 27 (DBLF-CFBC, FBLF); 0: ABLF               */
+    int32_t K1p;         /**< Q20 1/s    2 K1 / pi                                        */
+    int32_t K2;          /**< Q20 1/s                                                      */
+    int32_t K3;          /**< Q20 1/s                                                      */
+    int32_t k0;          /**< Q31 m                                                        */
+    int32_t lambda_c;    /**< Q26 1/s                                                      */
+    int32_t k_decay;     /**< Q34        exp(-lambda_c T) - 1 (increment form, > -0.125)  */
+    int32_t lambda_T;    /**< Q36        lambda_c T (re-synchronisation after a tick gap)  */
+    int32_t mu_c;        /**< Q42 m/(m/s^3)                                                */
+    int32_t k_inf;       /**< Q31 m                                                        */
+    int32_t k_fixed;     /**< Q31 m                                                        */
+    int32_t k_min;       /**< Q31 m      lower guard of k: 2^-10 m (1/k in Q20 stays < 2^30)  */
+    int32_t theta_max;   /**< Q29 rad    (<= 1.5)                                          */
+    int32_t u_max_nA;    /**< Q0 nA                                                        */
     aseha_filt_cfg_t f1; /**< command filter of alpha1: chi1 Q29 m/s, chi2 Q22 m/s^2       */
     aseha_filt_cfg_t f2; /**< command filter of alpha2: chi1 Q22 m/s^2, chi2 Q16 m/s^3     */
     aseha_comp_cfg_t c1; /**< compensator v1 (Q29)                                         */
@@ -122,9 +124,9 @@ typedef struct
 /** Everything the ECU task needs. */
 typedef struct
 {
-    uint32_t version;     /**< ASEHA_CONFIG_VERSION                                       */
-    int32_t x_max_nm;     /**< Q0 nm      accepted |x_L| (0.1 m = 100000000 nm)            */
-    int32_t p_max_pa;     /**< Q0 Pa      accepted pressure range [0, p_max] (25 MPa)      */
+    uint32_t version; /**< ASEHA_CONFIG_VERSION                                       */
+    int32_t x_max_nm; /**< Q0 nm      accepted |x_L| (0.1 m = 100000000 nm)            */
+    int32_t p_max_pa; /**< Q0 Pa      accepted pressure range [0, p_max] (25 MPa)      */
     aseha_model_cfg_t model;
     aseha_obs_cfg_t obs;
     aseha_ctl_cfg_t ctl;

@@ -58,7 +58,7 @@ void aseha_model_base(const aseha_model_t *m, int32_t x_q31, int32_t p_p_pa, int
     t->p_r = p_r_pa;
     t->apvp = model_recip_q26(fx_sat32((int64_t)c->L_p + (int64_t)x_q31));
     t->arvr = model_recip_q26(fx_sat32((int64_t)c->L_r - (int64_t)x_q31));
-    sum_av = fx_sat32((int64_t)t->apvp + (int64_t)t->arvr);      /* Q26, <= 32 (< 25 in range) */
+    sum_av = fx_sat32((int64_t)t->apvp + (int64_t)t->arvr); /* Q26, <= 32 (< 25 in range) */
     /* alpha_h = -(c_ap A_p/V_p + c_ar A_r/V_r): Q19 x Q26 = Q45 -> Q15 */
     t->alpha_h = fx_sat32(-(fx_mul_rs(c->c_ap, t->apvp, 30U) + fx_mul_rs(c->c_ar, t->arvr, 30U)));
     /* beta_h = -B/m - cl0 (A_p/V_p + A_r/V_r): Q30 x Q26 = Q56 -> Q25 */
@@ -91,7 +91,8 @@ int32_t aseha_model_gamma(aseha_model_t *m, aseha_terms_t *t, int positive)
     }
     /* A_p Psi_1 / V_p + A_r Psi_2 / V_r: Q26 x Q18 = Q44 -> Q14 (< 1.3e5 in range: < 2^31);
      * x gq Q54 -> Q38 */
-    acc = fx_sat32(fx_rsr64(((int64_t)t->apvp * (int64_t)s1) + ((int64_t)t->arvr * (int64_t)s2), 30U));
+    acc = fx_sat32(
+        fx_rsr64(((int64_t)t->apvp * (int64_t)s1) + ((int64_t)t->arvr * (int64_t)s2), 30U));
     g = fx_sat32(fx_mul_rs(acc, c->gq, 30U));
     if (positive != 0)
     {

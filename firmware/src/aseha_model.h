@@ -35,17 +35,17 @@
 /** Model terms at one sample. */
 typedef struct
 {
-    int32_t x;          /**< Q31 m    position the terms were evaluated at */
-    int32_t p_p;        /**< Q0 Pa    */
-    int32_t p_r;        /**< Q0 Pa    */
-    int32_t apvp;       /**< Q26 1/m  A_p / V_p */
-    int32_t arvr;       /**< Q26 1/m  A_r / V_r */
-    int32_t alpha_h;    /**< Q15 1/s^2 */
-    int32_t beta_h;     /**< Q25 1/s  */
-    int32_t d_phy;      /**< Q20 m/s^3 */
-    int32_t gamma_pos;  /**< Q38 (m/s^3)/nA, for u >= 0 */
-    int32_t gamma_neg;  /**< Q38 (m/s^3)/nA, for u < 0 */
-    uint32_t valid;     /**< ASEHA_TERMS_GPOS | ASEHA_TERMS_GNEG: which gammas are computed */
+    int32_t x;         /**< Q31 m    position the terms were evaluated at */
+    int32_t p_p;       /**< Q0 Pa    */
+    int32_t p_r;       /**< Q0 Pa    */
+    int32_t apvp;      /**< Q26 1/m  A_p / V_p */
+    int32_t arvr;      /**< Q26 1/m  A_r / V_r */
+    int32_t alpha_h;   /**< Q15 1/s^2 */
+    int32_t beta_h;    /**< Q25 1/s  */
+    int32_t d_phy;     /**< Q20 m/s^3 */
+    int32_t gamma_pos; /**< Q38 (m/s^3)/nA, for u >= 0 */
+    int32_t gamma_neg; /**< Q38 (m/s^3)/nA, for u < 0 */
+    uint32_t valid;    /**< ASEHA_TERMS_GPOS | ASEHA_TERMS_GNEG: which gammas are computed */
 } aseha_terms_t;
 
 /** Model instance: the configuration and the seeds of the square roots (the previous root of

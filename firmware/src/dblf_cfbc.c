@@ -67,7 +67,7 @@ static void filt_start(dblf_filt_t *f, int32_t a)
  * (Q18) exactly, P11 chi2 (Q28 + n - d) >> (10 - d).  With the coefficient bounds of
  * aseha_filt_cfg_t every product is < 2^61 and each sum < 2^63.  Remainders are carried. */
 static inline void filt_update(dblf_filt_t *f, const aseha_filt_cfg_t *fc, int32_t a, uint32_t d,
-                        uint32_t *fl)
+                               uint32_t *fl)
 {
     const int32_t du = fx_sat32_f((int64_t)a - (int64_t)f->u_prev, fl, ASEHA_F_CTL_SAT);
     const int64_t s1 = ((int64_t)fc->P00 * (int64_t)f->x1) + fx_mul_rs(fc->P01, f->x2, 10U - d)
@@ -81,7 +81,8 @@ static inline void filt_update(dblf_filt_t *f, const aseha_filt_cfg_t *fc, int32
 
 /* v+ = v + (a - 1) v + b0 in + b1 (in - in_prev):  Q34 x Q -> Q + 31 (>> 3),
  * Q39 x Q -> Q + 31 (>> 8); the remainder is carried (pole 0.995: no drift). */
-static inline void comp_update(dblf_comp_t *cp, const aseha_comp_cfg_t *cc, int32_t in, uint32_t *fl)
+static inline void comp_update(dblf_comp_t *cp, const aseha_comp_cfg_t *cc, int32_t in,
+                               uint32_t *fl)
 {
     const int32_t d = (cp->started != 0U)
                           ? fx_sat32_f((int64_t)in - (int64_t)cp->in_prev, fl, ASEHA_F_CTL_SAT)
@@ -108,7 +109,7 @@ static int32_t ctl_decay(dblf_cfbc_t *c, uint32_t tick, uint32_t *fl)
         /* first tick or a gap: E = exp(-lambda_c T tick), lambda_c T Q36 x tick -> Q16
          * (rounded; fx_exp_neg_q30 takes Q16, so E is exact at tick 0 and within 2^-17
          * relative after a gap; the per-tick decay then continues from it) */
-        const uint64_t prod = (uint64_t)(uint32_t)cfg->lambda_T * (uint64_t)tick;  /* < 2^63 */
+        const uint64_t prod = (uint64_t)(uint32_t)cfg->lambda_T * (uint64_t)tick; /* < 2^63 */
         const uint64_t arg = (prod + 0x80000U) >> 20U;
         c->E = (arg >= CTL_EXP_ZERO_Q16) ? 0 : fx_exp_neg_q30((int32_t)arg);
         c->Er = 0;
@@ -135,13 +136,13 @@ static void ctl_barrier_k(dblf_cfbc_t *c, uint32_t tick, const pabeso_est_t *est
     int32_t k_dot;
     if (cfg->adaptive != 0U)
     {
-        const int32_t E = ctl_decay(c, tick, fl);                          /* Q30 */
-        const int64_t dec = fx_mul_rs(cfg->k0, E, 30U);                    /* Q31 m */
+        const int32_t E = ctl_decay(c, tick, fl);       /* Q30 */
+        const int64_t dec = fx_mul_rs(cfg->k0, E, 30U); /* Q31 m */
         const int32_t az4 = (est->z[3] < 0) ? fx_sat32(-(int64_t)est->z[3]) : est->z[3];
-        const int64_t mz = fx_mul_rs(cfg->mu_c, az4, 31U);                 /* Q42 x Q20 -> Q31 */
+        const int64_t mz = fx_mul_rs(cfg->mu_c, az4, 31U); /* Q42 x Q20 -> Q31 */
         /* mu_c sign(z4) z4' with z4' = l4 w^4 e1: Q42 x Q16 = Q58 -> Q29 */
         const int64_t kr = fx_mul_rs(cfg->mu_c, est->ge4, 29U);
-        int64_t kd = -fx_mul_rs(cfg->lambda_c, (int32_t)dec, 28U);         /* Q26 x Q31 -> Q29 */
+        int64_t kd = -fx_mul_rs(cfg->lambda_c, (int32_t)dec, 28U); /* Q26 x Q31 -> Q29 */
         if (est->z[3] > 0)
         {
             kd += kr;
@@ -178,7 +179,7 @@ static int32_t ctl_theta_xi(const aseha_ctl_cfg_t *cfg, dblf_out_t *w, uint32_t 
     const int32_t xi1 = w->xi1;
     /* 1/k Q20 1/m, <= 2^30 (k >= k_min = 2^-10 m) */
     const int32_t ik = (int32_t)fx_div_round(fx_pow2(51U), (int64_t)w->k);
-    const int64_t r51 = (int64_t)xi1 * (int64_t)ik;                         /* xi1/k, Q51 exact */
+    const int64_t r51 = (int64_t)xi1 * (int64_t)ik;                          /* xi1/k, Q51 exact */
     const int32_t r30 = fx_sat32_f(fx_rsr64(r51, 21U), fl, ASEHA_F_CTL_SAT); /* Q30, |r| < 2 */
     /* theta = (pi/2) r^2: Q60 x Q30 -> Q29 (int64: no overflow before the clamp) */
     const int64_t th = fx_mul64x32((int64_t)r30 * (int64_t)r30, FX_HALF_PI_Q30, 61U);
@@ -194,12 +195,12 @@ static int32_t ctl_theta_xi(const aseha_ctl_cfg_t *cfg, dblf_out_t *w, uint32_t 
     {
         w->theta = (int32_t)th;
     }
-    c2 = fx_cos2_q30(w->theta);                                             /* Q30 */
+    c2 = fx_cos2_q30(w->theta); /* Q30 */
     if (c2 < 1)
     {
         c2 = 1; /* unreachable for theta <= 1.5 (c2 >= 0.005); keeps the division defined */
     }
-    sec2 = fx_sat32(fx_div_round(fx_pow2(53U), (int64_t)c2));               /* Q23, <= 200 */
+    sec2 = fx_sat32(fx_div_round(fx_pow2(53U), (int64_t)c2)); /* Q23, <= 200 */
     /* Xi xi1 = (pi/2) xi1 (1/k)^2 sec^2: (1/k) sec^2 Q20 x Q23 = Q43 exact (< 2^61),
      * x pi/2 (Q30) -> Q43, x 1/k (Q20) -> Q43 (Xi), x xi1 (Q31) -> Q22 m/s^2 */
     xi_g = fx_mul64x32(fx_mul64x32((int64_t)ik * (int64_t)sec2, FX_HALF_PI_Q30, 30U), ik, 20U);
@@ -235,12 +236,12 @@ static void ctl_alpha2(dblf_cfbc_t *c, const pabeso_est_t *est, dblf_out_t *w, u
     v1 = c->c1.v;
     xi2 = fx_sat32_f((int64_t)est->z[1] - (int64_t)a1f - (int64_t)v1, fl, ASEHA_F_CTL_SAT);
     /* all terms in Q49 (each < 2^58), one rounding to Q22 */
-    s = fx_scale64((int64_t)c->f1.x2, 27U);                                /* alpha1f', Q22 -> Q49 */
-    s -= fx_mul_rs(cfg->c1.rho, v1, 4U);                                   /* Q24 x Q29 = Q53 -> Q49 */
-    s += fx_scale64((int64_t)a1f - (int64_t)w->alpha1, 20U);               /* Q29 -> Q49 */
-    s -= fx_scale64((int64_t)w->xi_xi1, 27U);                              /* Q22 -> Q49 */
-    s -= fx_scale64((int64_t)est->ge2, 27U);                               /* Q22 -> Q49 */
-    s -= (int64_t)cfg->K2 * (int64_t)xi2;                                  /* Q20 x Q29 = Q49 */
+    s = fx_scale64((int64_t)c->f1.x2, 27U);                  /* alpha1f', Q22 -> Q49 */
+    s -= fx_mul_rs(cfg->c1.rho, v1, 4U);                     /* Q24 x Q29 = Q53 -> Q49 */
+    s += fx_scale64((int64_t)a1f - (int64_t)w->alpha1, 20U); /* Q29 -> Q49 */
+    s -= fx_scale64((int64_t)w->xi_xi1, 27U);                /* Q22 -> Q49 */
+    s -= fx_scale64((int64_t)est->ge2, 27U);                 /* Q22 -> Q49 */
+    s -= (int64_t)cfg->K2 * (int64_t)xi2;                    /* Q20 x Q29 = Q49 */
     w->alpha1f = a1f;
     w->alpha1fd = c->f1.x2;
     w->v1 = v1;
@@ -263,20 +264,20 @@ static void ctl_numerator(dblf_cfbc_t *c, const aseha_terms_t *t, const pabeso_e
     v2 = c->c2.v;
     xi3 = fx_sat32_f((int64_t)est->z[2] - (int64_t)a2f - (int64_t)v2, fl, ASEHA_F_CTL_SAT);
     /* numerator in Q36 (every term < 2^58) */
-    num = -fx_mul_rs(cfg->K3, xi3, 6U);                                    /* Q42 -> Q36 */
-    num -= fx_mul_rs(t->alpha_h, est->z[1], 8U);                           /* Q15 x Q29 = Q44 */
-    num -= fx_mul_rs(t->beta_h, est->z[2], 11U);                           /* Q25 x Q22 = Q47 */
+    num = -fx_mul_rs(cfg->K3, xi3, 6U);          /* Q42 -> Q36 */
+    num -= fx_mul_rs(t->alpha_h, est->z[1], 8U); /* Q15 x Q29 = Q44 */
+    num -= fx_mul_rs(t->beta_h, est->z[2], 11U); /* Q25 x Q22 = Q47 */
     if (cfg->use_dphy != 0U)
     {
-        num -= fx_scale64((int64_t)t->d_phy, 16U);                         /* Q20 -> Q36 */
+        num -= fx_scale64((int64_t)t->d_phy, 16U); /* Q20 -> Q36 */
     }
-    num -= fx_scale64((int64_t)est->z[3], 16U);                            /* Q20 -> Q36 */
-    num += fx_scale64((int64_t)c->f2.x2, 20U);                             /* alpha2f': Q16 -> Q36 */
+    num -= fx_scale64((int64_t)est->z[3], 16U); /* Q20 -> Q36 */
+    num += fx_scale64((int64_t)c->f2.x2, 20U);  /* alpha2f': Q16 -> Q36 */
     /* v2' = -rho2 v2 + (alpha2f - alpha2) */
-    num -= fx_mul_rs(cfg->c2.rho, v2, 10U);                                /* Q46 -> Q36 */
-    num += fx_scale64((int64_t)a2f - (int64_t)w->alpha2, 14U);             /* Q22 -> Q36 */
-    num -= fx_scale64((int64_t)w->xi2, 7U);                                /* Q29 -> Q36 */
-    num -= fx_scale64((int64_t)est->ge3, 16U);                             /* Q20 -> Q36 */
+    num -= fx_mul_rs(cfg->c2.rho, v2, 10U);                    /* Q46 -> Q36 */
+    num += fx_scale64((int64_t)a2f - (int64_t)w->alpha2, 14U); /* Q22 -> Q36 */
+    num -= fx_scale64((int64_t)w->xi2, 7U);                    /* Q29 -> Q36 */
+    num -= fx_scale64((int64_t)est->ge3, 16U);                 /* Q20 -> Q36 */
     w->alpha2f = a2f;
     w->alpha2fd = c->f2.x2;
     w->v2 = v2;
@@ -297,7 +298,7 @@ static void ctl_command(const aseha_ctl_cfg_t *cfg, aseha_model_t *m, aseha_term
         /* |num| <= 2^60 (1.7e7 m/s^3, far beyond u_max gamma_max = 2e5) keeps 4 num < 2^62 */
         const int64_t lim = fx_pow2(60U);
         const int64_t nc = (num > lim) ? lim : ((num < -lim) ? -lim : num);
-        u_raw = fx_div_round(fx_scale64(nc, 2U), (int64_t)gamma);          /* Q38 / Q38 -> nA */
+        u_raw = fx_div_round(fx_scale64(nc, 2U), (int64_t)gamma); /* Q38 / Q38 -> nA */
     }
     else
     {
@@ -330,16 +331,16 @@ static void ctl_advance(dblf_cfbc_t *c, const dblf_out_t *w, uint32_t *fl)
     const int32_t d1 = fx_sat32_f((int64_t)w->alpha1f - (int64_t)w->alpha1, fl, ASEHA_F_CTL_SAT);
     comp_update(&c->c1, &cfg->c1, d1, fl);
     {
-        const int32_t d2 =
-            fx_sat32_f((int64_t)w->alpha2f - (int64_t)w->alpha2, fl, ASEHA_F_CTL_SAT);
+        const int32_t d2 = fx_sat32_f((int64_t)w->alpha2f - (int64_t)w->alpha2, fl,
+                                      ASEHA_F_CTL_SAT);
         comp_update(&c->c2, &cfg->c2, d2, fl);
     }
     filt_update(&c->f1, &cfg->f1, w->alpha1, 7U, fl);
     filt_update(&c->f2, &cfg->f2, w->alpha2, 6U, fl);
 }
 
-void dblf_cfbc_step(dblf_cfbc_t *c, const dblf_in_t *in, const pabeso_est_t *est,
-                    aseha_model_t *m, aseha_terms_t *t, dblf_out_t *out)
+void dblf_cfbc_step(dblf_cfbc_t *c, const dblf_in_t *in, const pabeso_est_t *est, aseha_model_t *m,
+                    aseha_terms_t *t, dblf_out_t *out)
 {
     uint32_t fl = 0U;
     int32_t r30;

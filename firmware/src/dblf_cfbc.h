@@ -28,8 +28,9 @@
  *   xi3, Xi xi1), jerks Q16 m/s^3 (chi2 of filter 2),
  *   1/k Q20 1/m, theta Q29 rad, cos^2 Q30, 1/cos^2 Q23, Xi = (pi/2) (1/k)^2 sec^2 Q43
  *   (int64), the numerator of eq. 27 Q36 m/s^3 (int64), gamma_u Q38 (m/s^3)/nA, u in nA
- *   (Q0).  Sums are formed in int64 and rounded once; every stored signal saturates to its format (ASEHA_F_CTL_SAT), never wraps; u is
- *   clamped at u_max (ASEHA_F_U_SAT); gamma_u <= 0 gives u = 0 (ASEHA_F_GAMMA_ZERO).
+ *   (Q0).  Sums are formed in int64 and rounded once; every stored signal saturates to its format
+ * (ASEHA_F_CTL_SAT), never wraps; u is clamped at u_max (ASEHA_F_U_SAT); gamma_u <= 0 gives u = 0
+ * (ASEHA_F_GAMMA_ZERO).
  */
 #ifndef DBLF_CFBC_H
 #define DBLF_CFBC_H
@@ -43,19 +44,19 @@
 /** Reference and measurement at one tick. */
 typedef struct
 {
-    uint32_t tick;  /**< sample index k, t = k T */
-    int32_t x;      /**< Q31 m     measured x_L (range-checked) */
-    int32_t x_d;    /**< Q31 m     reference */
-    int32_t v_d;    /**< Q29 m/s   reference velocity */
+    uint32_t tick; /**< sample index k, t = k T */
+    int32_t x;     /**< Q31 m     measured x_L (range-checked) */
+    int32_t x_d;   /**< Q31 m     reference */
+    int32_t v_d;   /**< Q29 m/s   reference velocity */
 } dblf_in_t;
 
 /** Command filter state. */
 typedef struct
 {
-    int32_t x1;      /**< chi1: Q29 m/s (filter 1), Q22 m/s^2 (filter 2) */
-    int32_t x2;      /**< chi2 = chi1': Q22 m/s^2 (filter 1), Q16 m/s^3 (filter 2) */
-    int32_t u_prev;  /**< previous input sample, format of chi1 */
-    int32_t r1;      /**< rounding remainders of chi1 (Q of chi1 + 28) and chi2 */
+    int32_t x1;     /**< chi1: Q29 m/s (filter 1), Q22 m/s^2 (filter 2) */
+    int32_t x2;     /**< chi2 = chi1': Q22 m/s^2 (filter 1), Q16 m/s^3 (filter 2) */
+    int32_t u_prev; /**< previous input sample, format of chi1 */
+    int32_t r1;     /**< rounding remainders of chi1 (Q of chi1 + 28) and chi2 */
     int32_t r2;
     uint32_t started;
 } dblf_filt_t;
@@ -77,8 +78,8 @@ typedef struct
     dblf_filt_t f2;
     dblf_comp_t c1;
     dblf_comp_t c2;
-    int32_t E;          /**< Q30  exp(-lambda_c t_k) */
-    int32_t Er;         /**< rounding remainder of E, Q61 (|Er| <= 2^30) */
+    int32_t E;  /**< Q30  exp(-lambda_c t_k) */
+    int32_t Er; /**< rounding remainder of E, Q61 (|Er| <= 2^30) */
     uint32_t last_tick;
     uint32_t have_tick; /**< 0 until the first step (then E is synchronised to the tick) */
 } dblf_cfbc_t;
@@ -86,27 +87,27 @@ typedef struct
 /** Outputs and internal signals of one tick. */
 typedef struct
 {
-    int32_t u_nA;      /**< Q0 nA    applied command (after the current limit) */
-    int32_t u_raw_nA;  /**< Q0 nA    before the limit (saturated to int32) */
-    int32_t gamma;     /**< Q38 (m/s^3)/nA  gamma_u of sign(num) */
-    int32_t k;         /**< Q31 m    barrier */
-    int32_t k_dot;     /**< Q29 m/s  */
-    int32_t xi1;       /**< Q31 m    x_L - x_d */
-    int32_t theta;     /**< Q29 rad  after the clamp */
-    int32_t c2;        /**< Q30      cos^2 theta */
-    int32_t xi_xi1;    /**< Q22 m/s^2  Xi xi1 */
-    int32_t alpha1;    /**< Q29 m/s  */
-    int32_t alpha1f;   /**< Q29 m/s  */
-    int32_t alpha2;    /**< Q22 m/s^2 */
-    int32_t alpha1fd;  /**< Q22 m/s^2 alpha1f' */
-    int32_t alpha2f;   /**< Q22 m/s^2 */
-    int32_t alpha2fd;  /**< Q16 m/s^3 alpha2f' */
-    int32_t xi2;       /**< Q29 m/s  */
-    int32_t xi3;       /**< Q22 m/s^2 */
-    int32_t v1;        /**< Q29      */
-    int32_t v2;        /**< Q22      */
-    int64_t num;       /**< Q36 m/s^3 numerator of eq. 27 */
-    uint32_t flags;    /**< ASEHA_F_* */
+    int32_t u_nA;     /**< Q0 nA    applied command (after the current limit) */
+    int32_t u_raw_nA; /**< Q0 nA    before the limit (saturated to int32) */
+    int32_t gamma;    /**< Q38 (m/s^3)/nA  gamma_u of sign(num) */
+    int32_t k;        /**< Q31 m    barrier */
+    int32_t k_dot;    /**< Q29 m/s  */
+    int32_t xi1;      /**< Q31 m    x_L - x_d */
+    int32_t theta;    /**< Q29 rad  after the clamp */
+    int32_t c2;       /**< Q30      cos^2 theta */
+    int32_t xi_xi1;   /**< Q22 m/s^2  Xi xi1 */
+    int32_t alpha1;   /**< Q29 m/s  */
+    int32_t alpha1f;  /**< Q29 m/s  */
+    int32_t alpha2;   /**< Q22 m/s^2 */
+    int32_t alpha1fd; /**< Q22 m/s^2 alpha1f' */
+    int32_t alpha2f;  /**< Q22 m/s^2 */
+    int32_t alpha2fd; /**< Q16 m/s^3 alpha2f' */
+    int32_t xi2;      /**< Q29 m/s  */
+    int32_t xi3;      /**< Q22 m/s^2 */
+    int32_t v1;       /**< Q29      */
+    int32_t v2;       /**< Q22      */
+    int64_t num;      /**< Q36 m/s^3 numerator of eq. 27 */
+    uint32_t flags;   /**< ASEHA_F_* */
 } dblf_out_t;
 
 void dblf_cfbc_init(dblf_cfbc_t *c, const aseha_ctl_cfg_t *cfg);
@@ -118,7 +119,7 @@ void dblf_cfbc_reset(dblf_cfbc_t *c);
  * One control tick.  est: the observer estimate of this tick; t: model terms of this tick
  * from aseha_model_base() (the gamma of sign(num) is computed here through m).
  */
-void dblf_cfbc_step(dblf_cfbc_t *c, const dblf_in_t *in, const pabeso_est_t *est,
-                    aseha_model_t *m, aseha_terms_t *t, dblf_out_t *out);
+void dblf_cfbc_step(dblf_cfbc_t *c, const dblf_in_t *in, const pabeso_est_t *est, aseha_model_t *m,
+                    aseha_terms_t *t, dblf_out_t *out);
 
 #endif /* DBLF_CFBC_H */

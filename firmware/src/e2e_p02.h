@@ -31,7 +31,8 @@
  * attributes of dbc/aseha.dbc; firmware/generated/aseha_e2e.h has them as initialisers, e.g.
  *     static const e2e_p02_config_t cfg = ASEHA_PLANT_SENSORS_E2E_P02_CONFIG;
  *
- * C99, <stdint.h> and <stddef.h> only, no heap, no floating point, reentrant (state is caller-owned).
+ * C99, <stdint.h> and <stddef.h> only, no heap, no floating point, reentrant (state is
+ * caller-owned).
  */
 #ifndef E2E_P02_H
 #define E2E_P02_H
@@ -44,16 +45,18 @@ extern "C" {
 #endif
 
 #define E2E_P02_DATA_ID_LIST_LEN (16u)
-#define E2E_P02_COUNTER_MASK (0x0Fu)
-#define E2E_P02_MIN_DATA_LENGTH (2u)
+#define E2E_P02_COUNTER_MASK     (0x0Fu)
+#define E2E_P02_MIN_DATA_LENGTH  (2u)
 
-typedef struct {
+typedef struct
+{
     uint8_t data_id_list[E2E_P02_DATA_ID_LIST_LEN]; /* DataIDList, indexed by the counter */
     uint8_t data_length;                            /* protected bytes incl. CRC+counter, >= 2 */
     uint8_t max_delta_counter;                      /* largest accepted counter step, 1..15 */
 } e2e_p02_config_t;
 
-typedef enum {
+typedef enum
+{
     E2E_P02_OK = 0,
     E2E_P02_INITIAL = 1,
     E2E_P02_OK_SOME_LOST = 2,
@@ -62,11 +65,13 @@ typedef enum {
     E2E_P02_ERROR = 5
 } e2e_p02_status_t;
 
-typedef struct {
+typedef struct
+{
     uint8_t counter; /* counter of the last protected frame */
 } e2e_p02_tx_t;
 
-typedef struct {
+typedef struct
+{
     uint8_t last_valid_counter;  /* counter of the last accepted frame */
     uint8_t wait_for_first_data; /* 1 until the first CRC-valid frame */
     uint8_t lost_data;           /* frames lost before the last accepted one */

@@ -65,8 +65,8 @@ static int32_t ecu_range(int32_t v, int32_t lo, int32_t hi, uint32_t *fl, uint32
 }
 
 /* The task proper (configuration checked). */
-static void ecu_run(ecu_t *e, int32_t x, int32_t p_p, int32_t p_r, const ecu_in_t *in, uint32_t fl_in,
-                    ecu_out_t *out)
+static void ecu_run(ecu_t *e, int32_t x, int32_t p_p, int32_t p_r, const ecu_in_t *in,
+                    uint32_t fl_in, ecu_out_t *out)
 {
     uint32_t fl = fl_in;
     dblf_in_t ci;
@@ -109,7 +109,8 @@ void ecu_step(ecu_t *e, const ecu_in_t *in, ecu_out_t *out)
 {
     const aseha_config_t *cfg = e->cfg;
     uint32_t fl = 0U;
-    const int32_t x_nm = ecu_range(in->x_L_nm, -cfg->x_max_nm, cfg->x_max_nm, &fl, ASEHA_F_XL_RANGE);
+    const int32_t x_nm = ecu_range(in->x_L_nm, -cfg->x_max_nm, cfg->x_max_nm, &fl,
+                                   ASEHA_F_XL_RANGE);
     const int32_t p_p = ecu_range(in->p_p_pa, 0, cfg->p_max_pa, &fl, ASEHA_F_PP_RANGE);
     const int32_t p_r = ecu_range(in->p_r_pa, 0, cfg->p_max_pa, &fl, ASEHA_F_PR_RANGE);
     const int32_t x = ecu_nm_to_q31(x_nm);
@@ -129,10 +130,10 @@ void ecu_step(ecu_t *e, const ecu_in_t *in, ecu_out_t *out)
 uint32_t ecu_abi_size(uint32_t which)
 {
     static const uint32_t sizes[10] = {
-        (uint32_t)sizeof(aseha_config_t), (uint32_t)sizeof(ecu_t), (uint32_t)sizeof(ecu_in_t),
-        (uint32_t)sizeof(ecu_out_t), (uint32_t)sizeof(aseha_terms_t), (uint32_t)sizeof(pabeso_t),
-        (uint32_t)sizeof(pabeso_est_t), (uint32_t)sizeof(dblf_cfbc_t), (uint32_t)sizeof(dblf_out_t),
-        (uint32_t)sizeof(dblf_in_t)
-    };
+        (uint32_t)sizeof(aseha_config_t), (uint32_t)sizeof(ecu_t),
+        (uint32_t)sizeof(ecu_in_t),       (uint32_t)sizeof(ecu_out_t),
+        (uint32_t)sizeof(aseha_terms_t),  (uint32_t)sizeof(pabeso_t),
+        (uint32_t)sizeof(pabeso_est_t),   (uint32_t)sizeof(dblf_cfbc_t),
+        (uint32_t)sizeof(dblf_out_t),     (uint32_t)sizeof(dblf_in_t)};
     return (which < 10U) ? sizes[which] : 0U;
 }

@@ -40,14 +40,14 @@
 /** Inputs of one tick. */
 typedef struct
 {
-    int32_t x_L_nm;  /**< Q0 nm    measured position */
-    int32_t p_p_pa;  /**< Q0 Pa    cap-side pressure (absolute) */
-    int32_t p_r_pa;  /**< Q0 Pa    rod-side pressure (absolute) */
-    int32_t x_d;     /**< Q31 m    reference */
-    int32_t v_d;     /**< Q29 m/s  */
-    int32_t a_d;     /**< Q22 m/s^2 (not used by DBLF-CFBC) */
-    int32_t j_d;     /**< Q20 m/s^3 (not used by DBLF-CFBC) */
-    uint32_t tick;   /**< sample index */
+    int32_t x_L_nm; /**< Q0 nm    measured position */
+    int32_t p_p_pa; /**< Q0 Pa    cap-side pressure (absolute) */
+    int32_t p_r_pa; /**< Q0 Pa    rod-side pressure (absolute) */
+    int32_t x_d;    /**< Q31 m    reference */
+    int32_t v_d;    /**< Q29 m/s  */
+    int32_t a_d;    /**< Q22 m/s^2 (not used by DBLF-CFBC) */
+    int32_t j_d;    /**< Q20 m/s^3 (not used by DBLF-CFBC) */
+    uint32_t tick;  /**< sample index */
 } ecu_in_t;
 
 /** Outputs of one tick. */
@@ -73,11 +73,11 @@ typedef struct
     aseha_model_t model;
     pabeso_t obs;
     dblf_cfbc_t ctl;
-    aseha_terms_t terms;   /**< model terms of the last tick */
-    pabeso_est_t est;      /**< observer estimate of the last tick */
-    dblf_out_t ctl_out;    /**< controller signals of the last tick */
+    aseha_terms_t terms; /**< model terms of the last tick */
+    pabeso_est_t est;    /**< observer estimate of the last tick */
+    dblf_out_t ctl_out;  /**< controller signals of the last tick */
     uint32_t mode;
-    uint32_t cfg_ok;       /**< cfg->version == ASEHA_CONFIG_VERSION (else mode FAULT) */
+    uint32_t cfg_ok; /**< cfg->version == ASEHA_CONFIG_VERSION (else mode FAULT) */
 } ecu_t;
 
 void ecu_init(ecu_t *e, const aseha_config_t *cfg);

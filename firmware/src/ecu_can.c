@@ -16,7 +16,8 @@
 
 static void sat_inc16(uint16_t *count)
 {
-    if (*count < UINT16_MAX) {
+    if (*count < UINT16_MAX)
+    {
         *count = (uint16_t)(*count + 1u);
     }
 }
@@ -35,11 +36,16 @@ static uint8_t sat_fault_count(uint32_t count)
 static int32_t sat_i32(int32_t value, int32_t lo, int32_t hi)
 {
     int32_t out = value;
-    if (out < lo) {
+    if (out < lo)
+    {
         out = lo;
-    } else if (out > hi) {
+    }
+    else if (out > hi)
+    {
         out = hi;
-    } else {
+    }
+    else
+    {
         /* in range */
     }
     return out;
@@ -60,7 +66,8 @@ static uint32_t age_us_of(uint32_t now_us, uint32_t rx_time_us)
 static uint8_t is_stale(const ecu_can_t *ecu, uint32_t now_us)
 {
     uint8_t stale = 1u;
-    if ((ecu->mailbox.valid != 0u) && (ecu->stale_latched == 0u)) {
+    if ((ecu->mailbox.valid != 0u) && (ecu->stale_latched == 0u))
+    {
         stale = (age_us_of(now_us, ecu->mailbox.rx_time_us) > ecu->cfg.stale_timeout_us) ? 1u : 0u;
     }
     return stale;
@@ -69,10 +76,12 @@ static uint8_t is_stale(const ecu_can_t *ecu, uint32_t now_us)
 static int config_is_valid(const ecu_can_config_t *cfg)
 {
     int valid = 1;
-    if ((cfg->x_l_abs_max_raw < 0) || (cfg->x_l_abs_max_raw > ECU_CAN_X_L_ABS_RAW_LIMIT)) {
+    if ((cfg->x_l_abs_max_raw < 0) || (cfg->x_l_abs_max_raw > ECU_CAN_X_L_ABS_RAW_LIMIT))
+    {
         valid = 0;
     }
-    if (cfg->p_min_raw > cfg->p_max_raw) {
+    if (cfg->p_min_raw > cfg->p_max_raw)
+    {
         valid = 0;
     }
     return valid;
@@ -81,13 +90,16 @@ static int config_is_valid(const ecu_can_config_t *cfg)
 static int sample_is_plausible(const ecu_can_config_t *cfg, const struct aseha_plant_sensors_t *s)
 {
     int ok = 1;
-    if ((s->x_l < -cfg->x_l_abs_max_raw) || (s->x_l > cfg->x_l_abs_max_raw)) {
+    if ((s->x_l < -cfg->x_l_abs_max_raw) || (s->x_l > cfg->x_l_abs_max_raw))
+    {
         ok = 0;
     }
-    if ((s->p_p < cfg->p_min_raw) || (s->p_p > cfg->p_max_raw)) {
+    if ((s->p_p < cfg->p_min_raw) || (s->p_p > cfg->p_max_raw))
+    {
         ok = 0;
     }
-    if ((s->p_r < cfg->p_min_raw) || (s->p_r > cfg->p_max_raw)) {
+    if ((s->p_r < cfg->p_min_raw) || (s->p_r > cfg->p_max_raw))
+    {
         ok = 0;
     }
     return ok;
@@ -105,8 +117,8 @@ static void default_config(ecu_can_config_t *cfg)
 
 static void reset_state(ecu_can_t *ecu)
 {
-    static const ecu_can_mailbox_t EMPTY_MAILBOX = { 0, 0u, 0u, 0u, 0u, 0u, 0u, 0u };
-    static const ecu_can_counters_t ZERO_COUNTERS = { 0u, 0u, 0u, 0u, 0u, 0u, 0u, 0u };
+    static const ecu_can_mailbox_t EMPTY_MAILBOX = {0, 0u, 0u, 0u, 0u, 0u, 0u, 0u};
+    static const ecu_can_counters_t ZERO_COUNTERS = {0u, 0u, 0u, 0u, 0u, 0u, 0u, 0u};
 
     e2e_p02_rx_init(&ecu->rx_e2e);
     e2e_p02_tx_init(&ecu->tx_valve);
@@ -120,7 +132,8 @@ static void reset_state(ecu_can_t *ecu)
 
 void ecu_can_default_config(ecu_can_config_t *cfg)
 {
-    if (cfg != NULL) {
+    if (cfg != NULL)
+    {
         default_config(cfg);
     }
 }
@@ -130,12 +143,16 @@ int ecu_can_init(ecu_can_t *ecu, const ecu_can_config_t *cfg)
     ecu_can_config_t use;
     int result = -1;
 
-    if (cfg != NULL) {
+    if (cfg != NULL)
+    {
         use = *cfg;
-    } else {
+    }
+    else
+    {
         default_config(&use);
     }
-    if ((ecu != NULL) && (config_is_valid(&use) != 0)) {
+    if ((ecu != NULL) && (config_is_valid(&use) != 0))
+    {
         ecu->cfg = use;
         reset_state(ecu);
         result = 0;
@@ -145,7 +162,8 @@ int ecu_can_init(ecu_can_t *ecu, const ecu_can_config_t *cfg)
 
 void ecu_can_reset(ecu_can_t *ecu)
 {
-    if (ecu != NULL) {
+    if (ecu != NULL)
+    {
         reset_state(ecu);
     }
 }
@@ -158,26 +176,38 @@ static ecu_can_rx_status_t rx_plant_sensors(ecu_can_t *ecu, const uint8_t *data,
     ecu_can_rx_status_t status;
     const e2e_p02_status_t e2e = e2e_p02_check(&PLANT_SENSORS_E2E, &ecu->rx_e2e, data);
 
-    if (e2e == E2E_P02_ERROR) {
+    if (e2e == E2E_P02_ERROR)
+    {
         sat_inc16(&ecu->cnt.crc_error);
         status = ECU_CAN_CRC_ERROR;
-    } else if (e2e == E2E_P02_REPEATED) {
+    }
+    else if (e2e == E2E_P02_REPEATED)
+    {
         sat_inc16(&ecu->cnt.repeated);
         status = ECU_CAN_REPEATED;
-    } else if (e2e == E2E_P02_WRONG_SEQUENCE) {
+    }
+    else if (e2e == E2E_P02_WRONG_SEQUENCE)
+    {
         sat_inc16(&ecu->cnt.wrong_sequence);
         status = ECU_CAN_WRONG_SEQUENCE;
-    } else {
+    }
+    else
+    {
         /* E2E_P02_OK, E2E_P02_INITIAL, E2E_P02_OK_SOME_LOST: the frame is in sequence. */
         struct aseha_plant_sensors_t s;
         sat_add16(&ecu->cnt.lost, ecu->rx_e2e.lost_data);
-        if (aseha_plant_sensors_unpack(&s, data, (size_t)ASEHA_PLANT_SENSORS_LENGTH) != 0) {
+        if (aseha_plant_sensors_unpack(&s, data, (size_t)ASEHA_PLANT_SENSORS_LENGTH) != 0)
+        {
             sat_inc16(&ecu->cnt.wrong_dlc); /* unreachable: the length is checked before */
             status = ECU_CAN_WRONG_DLC;
-        } else if (sample_is_plausible(&ecu->cfg, &s) == 0) {
+        }
+        else if (sample_is_plausible(&ecu->cfg, &s) == 0)
+        {
             sat_inc16(&ecu->cnt.range);
             status = ECU_CAN_RANGE;
-        } else {
+        }
+        else
+        {
             ecu->mailbox.x_l_raw = s.x_l;
             ecu->mailbox.p_p_raw = s.p_p;
             ecu->mailbox.p_r_raw = s.p_r;
@@ -198,15 +228,21 @@ ecu_can_rx_status_t ecu_can_rx(ecu_can_t *ecu, uint32_t id, uint8_t dlc, const u
 {
     ecu_can_rx_status_t status;
 
-    if ((ecu == NULL) || (id != ASEHA_PLANT_SENSORS_FRAME_ID)) {
-        if (ecu != NULL) {
+    if ((ecu == NULL) || (id != ASEHA_PLANT_SENSORS_FRAME_ID))
+    {
+        if (ecu != NULL)
+        {
             sat_inc16(&ecu->cnt.unknown_id);
         }
         status = ECU_CAN_UNKNOWN_ID;
-    } else if ((dlc != ASEHA_PLANT_SENSORS_LENGTH) || (data == NULL)) {
+    }
+    else if ((dlc != ASEHA_PLANT_SENSORS_LENGTH) || (data == NULL))
+    {
         sat_inc16(&ecu->cnt.wrong_dlc);
         status = ECU_CAN_WRONG_DLC;
-    } else {
+    }
+    else
+    {
         status = rx_plant_sensors(ecu, data, now_us);
     }
     return status;
@@ -216,7 +252,8 @@ ecu_can_rx_status_t ecu_can_rx(ecu_can_t *ecu, uint32_t id, uint8_t dlc, const u
 
 void ecu_can_sensors(const ecu_can_t *ecu, uint32_t now_us, ecu_can_sensors_t *out)
 {
-    if ((ecu != NULL) && (out != NULL)) {
+    if ((ecu != NULL) && (out != NULL))
+    {
         const ecu_can_mailbox_t *mb = &ecu->mailbox;
         out->x_l_raw = mb->x_l_raw;
         out->p_p_raw = mb->p_p_raw;
@@ -233,8 +270,10 @@ void ecu_can_sensors(const ecu_can_t *ecu, uint32_t now_us, ecu_can_sensors_t *o
 
 void ecu_can_note_release(ecu_can_t *ecu, uint32_t now_us)
 {
-    if (ecu != NULL) {
-        if ((ecu->mailbox.valid != 0u) && (is_stale(ecu, now_us) != 0u)) {
+    if (ecu != NULL)
+    {
+        if ((ecu->mailbox.valid != 0u) && (is_stale(ecu, now_us) != 0u))
+        {
             sat_inc16(&ecu->cnt.stale);
             ecu->stale_latched = 1u;
         }
@@ -249,14 +288,16 @@ uint8_t ecu_can_pack_valve_command(ecu_can_t *ecu, int32_t u_nA, uint8_t mode, u
     static const e2e_p02_config_t VALVE_COMMAND_E2E = ASEHA_VALVE_COMMAND_E2E_P02_CONFIG;
     uint8_t dlc = 0u;
 
-    if ((ecu != NULL) && (out != NULL)) {
+    if ((ecu != NULL) && (out != NULL))
+    {
         struct aseha_valve_command_t msg;
         (void)aseha_valve_command_init(&msg);
         msg.sensor_counter = ecu->release_counter;
         msg.u = u_nA; /* int32 = the field's range: nothing to saturate */
         msg.mode = sat_mode(mode);
-        if (aseha_valve_command_pack(out, &msg, (size_t)ASEHA_VALVE_COMMAND_LENGTH) ==
-            (int)ASEHA_VALVE_COMMAND_LENGTH) {
+        if (aseha_valve_command_pack(out, &msg, (size_t)ASEHA_VALVE_COMMAND_LENGTH)
+            == (int)ASEHA_VALVE_COMMAND_LENGTH)
+        {
             e2e_p02_protect(&VALVE_COMMAND_E2E, &ecu->tx_valve, out);
             dlc = (uint8_t)ASEHA_VALVE_COMMAND_LENGTH;
         }
@@ -270,14 +311,16 @@ uint8_t ecu_can_pack_status1(ecu_can_t *ecu, uint8_t mode, int32_t xi1_raw, int3
     static const e2e_p02_config_t ECU_STATUS1_E2E = ASEHA_ECU_STATUS1_E2E_P02_CONFIG;
     uint8_t dlc = 0u;
 
-    if ((ecu != NULL) && (out != NULL)) {
+    if ((ecu != NULL) && (out != NULL))
+    {
         struct aseha_ecu_status1_t msg;
         (void)aseha_ecu_status1_init(&msg);
         msg.mode = sat_mode(mode);
         msg.xi1 = sat_i32(xi1_raw, ECU_CAN_XI1_RAW_MIN, ECU_CAN_XI1_RAW_MAX);
         msg.z4 = sat_i32(z4_raw, ECU_CAN_Z4_RAW_MIN, ECU_CAN_Z4_RAW_MAX);
-        if (aseha_ecu_status1_pack(out, &msg, (size_t)ASEHA_ECU_STATUS1_LENGTH) ==
-            (int)ASEHA_ECU_STATUS1_LENGTH) {
+        if (aseha_ecu_status1_pack(out, &msg, (size_t)ASEHA_ECU_STATUS1_LENGTH)
+            == (int)ASEHA_ECU_STATUS1_LENGTH)
+        {
             e2e_p02_protect(&ECU_STATUS1_E2E, &ecu->tx_status1, out);
             dlc = (uint8_t)ASEHA_ECU_STATUS1_LENGTH;
         }
@@ -290,19 +333,22 @@ uint8_t ecu_can_pack_status2(ecu_can_t *ecu, int32_t w_opt_raw, int32_t k_raw, u
     static const e2e_p02_config_t ECU_STATUS2_E2E = ASEHA_ECU_STATUS2_E2E_P02_CONFIG;
     uint8_t dlc = 0u;
 
-    if ((ecu != NULL) && (out != NULL)) {
+    if ((ecu != NULL) && (out != NULL))
+    {
         struct aseha_ecu_status2_t msg;
         const ecu_can_counters_t *c = &ecu->cnt;
         (void)aseha_ecu_status2_init(&msg);
         msg.w_opt = (uint16_t)sat_i32(w_opt_raw, 0, ECU_CAN_W_OPT_RAW_MAX);
         msg.k = (uint32_t)sat_i32(k_raw, 0, ECU_CAN_K_RAW_MAX);
         msg.rx_crc_errors = sat_fault_count(c->crc_error);
-        msg.rx_counter_errors = sat_fault_count((uint32_t)c->repeated + (uint32_t)c->wrong_sequence);
+        msg.rx_counter_errors = sat_fault_count((uint32_t)c->repeated
+                                                + (uint32_t)c->wrong_sequence);
         msg.rx_dlc_errors = sat_fault_count(c->wrong_dlc);
         msg.rx_stale = sat_fault_count(c->stale);
         msg.rx_range = sat_fault_count(c->range);
-        if (aseha_ecu_status2_pack(out, &msg, (size_t)ASEHA_ECU_STATUS2_LENGTH) ==
-            (int)ASEHA_ECU_STATUS2_LENGTH) {
+        if (aseha_ecu_status2_pack(out, &msg, (size_t)ASEHA_ECU_STATUS2_LENGTH)
+            == (int)ASEHA_ECU_STATUS2_LENGTH)
+        {
             e2e_p02_protect(&ECU_STATUS2_E2E, &ecu->tx_status2, out);
             dlc = (uint8_t)ASEHA_ECU_STATUS2_LENGTH;
         }

@@ -75,34 +75,39 @@ extern "C" {
 
 /* Raw ranges of the DBC signals (= the DBC [min|max] divided by the scale; the C test checks
  * them against the generated aseha_*_is_in_range() functions, the pytest against cantools). */
-#define ECU_CAN_X_L_ABS_RAW_LIMIT ((int32_t)524288) /* largest |x_L raw| (of -524288; max 524287) */
-#define ECU_CAN_MODE_RAW_MAX ((uint8_t)3u)
-#define ECU_CAN_XI1_RAW_MIN ((int32_t)-8388608)
-#define ECU_CAN_XI1_RAW_MAX ((int32_t)8388607)
-#define ECU_CAN_Z4_RAW_MIN ((int32_t)-524288)
-#define ECU_CAN_Z4_RAW_MAX ((int32_t)524287)
-#define ECU_CAN_W_OPT_RAW_MAX ((int32_t)4095)
-#define ECU_CAN_K_RAW_MAX ((int32_t)1048575)
-#define ECU_CAN_FAULT_COUNT_MAX ((uint8_t)15u) /* uint4 fault counters of EcuStatus2 */
+/* largest |x_L raw| (of -524288; max 524287) */
+#define ECU_CAN_X_L_ABS_RAW_LIMIT ((int32_t)524288)
+#define ECU_CAN_MODE_RAW_MAX      ((uint8_t)3u)
+#define ECU_CAN_XI1_RAW_MIN       ((int32_t)-8388608)
+#define ECU_CAN_XI1_RAW_MAX       ((int32_t)8388607)
+#define ECU_CAN_Z4_RAW_MIN        ((int32_t)-524288)
+#define ECU_CAN_Z4_RAW_MAX        ((int32_t)524287)
+#define ECU_CAN_W_OPT_RAW_MAX     ((int32_t)4095)
+#define ECU_CAN_K_RAW_MAX         ((int32_t)1048575)
+#define ECU_CAN_FAULT_COUNT_MAX   ((uint8_t)15u) /* uint4 fault counters of EcuStatus2 */
 
 /* Defaults of ecu_can_config_t. */
 #define ECU_CAN_STALE_TIMEOUT_US_DEFAULT ((uint32_t)3000u) /* 3 periods of PlantSensors (1 ms) */
-#define ECU_CAN_X_L_ABS_MAX_RAW_DEFAULT ((int32_t)500000) /* 0.1 m / 0.2 um: the stroke limit */
-#define ECU_CAN_P_MIN_RAW_DEFAULT ((uint16_t)0u)     /* 0 Pa (absolute; the tank is at 0 Pa) */
-#define ECU_CAN_P_MAX_RAW_DEFAULT ((uint16_t)65534u) /* 26.2136 MPa; 65535 = sensor clipped */
+#define ECU_CAN_X_L_ABS_MAX_RAW_DEFAULT  ((int32_t)500000) /* 0.1 m / 0.2 um: the stroke limit */
+#define ECU_CAN_P_MIN_RAW_DEFAULT        ((uint16_t)0u) /* 0 Pa (absolute; the tank is at 0 Pa) */
+#define ECU_CAN_P_MAX_RAW_DEFAULT        ((uint16_t)65534u) /* 26.2136 MPa; 65535 = sensor clipped */
 
-typedef struct {
+typedef struct
+{
     uint32_t stale_timeout_us; /* sample is stale when its age is > this, us (default 3000) */
     int32_t x_l_abs_max_raw;   /* accepted |x_L| raw, 0.2 um LSB, 0..524288 (default 500000) */
     uint16_t p_min_raw;        /* accepted P_p, P_r raw range, 400 Pa LSB, p_min <= p_max */
     uint16_t p_max_raw;        /* (default 0 .. 65534) */
 } ecu_can_config_t;
 
-#define ECU_CAN_CONFIG_DEFAULT                                                          \
-    { ECU_CAN_STALE_TIMEOUT_US_DEFAULT, ECU_CAN_X_L_ABS_MAX_RAW_DEFAULT,                \
-      ECU_CAN_P_MIN_RAW_DEFAULT, ECU_CAN_P_MAX_RAW_DEFAULT }
+#define ECU_CAN_CONFIG_DEFAULT                                             \
+    {                                                                      \
+        ECU_CAN_STALE_TIMEOUT_US_DEFAULT, ECU_CAN_X_L_ABS_MAX_RAW_DEFAULT, \
+            ECU_CAN_P_MIN_RAW_DEFAULT, ECU_CAN_P_MAX_RAW_DEFAULT           \
+    }
 
-typedef enum {
+typedef enum
+{
     ECU_CAN_ACCEPTED = 0,       /* applied to the mailbox */
     ECU_CAN_UNKNOWN_ID = 1,     /* not a frame this ECU receives (only PlantSensors 0x110 is) */
     ECU_CAN_WRONG_DLC = 2,      /* PlantSensors with a data length other than 8 */
@@ -113,20 +118,22 @@ typedef enum {
 } ecu_can_rx_status_t;
 
 /* Per-reason counters since init/reset, each saturating at 65535. */
-typedef struct {
-    uint16_t unknown_id;     /* frames with an id other than 0x110 (not exported) */
-    uint16_t wrong_dlc;      /* -> EcuStatus2.rx_dlc_errors */
-    uint16_t crc_error;      /* -> EcuStatus2.rx_crc_errors */
-    uint16_t repeated;       /* repeated + wrong_sequence -> EcuStatus2.rx_counter_errors */
+typedef struct
+{
+    uint16_t unknown_id; /* frames with an id other than 0x110 (not exported) */
+    uint16_t wrong_dlc;  /* -> EcuStatus2.rx_dlc_errors */
+    uint16_t crc_error;  /* -> EcuStatus2.rx_crc_errors */
+    uint16_t repeated;   /* repeated + wrong_sequence -> EcuStatus2.rx_counter_errors */
     uint16_t wrong_sequence;
-    uint16_t range;          /* -> EcuStatus2.rx_range */
-    uint16_t stale;          /* releases that found the sample stale -> EcuStatus2.rx_stale */
-    uint16_t lost;           /* frames lost before accepted ones (sum of delta - 1 of the E2E
-                                OK_SOME_LOST frames, range-refused ones included; not exported) */
+    uint16_t range; /* -> EcuStatus2.rx_range */
+    uint16_t stale; /* releases that found the sample stale -> EcuStatus2.rx_stale */
+    uint16_t lost;  /* frames lost before accepted ones (sum of delta - 1 of the E2E
+                       OK_SOME_LOST frames, range-refused ones included; not exported) */
 } ecu_can_counters_t;
 
 /* The latest accepted PlantSensors sample. */
-typedef struct {
+typedef struct
+{
     int32_t x_l_raw;     /* x_L, 0.2 um LSB (int20 range) */
     uint16_t p_p_raw;    /* P_p, 400 Pa LSB, absolute */
     uint16_t p_r_raw;    /* P_r, 400 Pa LSB, absolute */
@@ -138,7 +145,8 @@ typedef struct {
 } ecu_can_mailbox_t;
 
 /* What the periodic task computes with: the mailbox plus its age. */
-typedef struct {
+typedef struct
+{
     int32_t x_l_raw;     /* 0.2 um LSB */
     uint16_t p_p_raw;    /* 400 Pa LSB */
     uint16_t p_r_raw;    /* 400 Pa LSB */
@@ -154,16 +162,17 @@ typedef struct {
 } ecu_can_sensors_t;
 
 /* Caller-owned state; fields are public for inspection, change them only through the API. */
-typedef struct {
+typedef struct
+{
     ecu_can_config_t cfg;
-    e2e_p02_rx_t rx_e2e;       /* PlantSensors receive-side E2E state */
-    e2e_p02_tx_t tx_valve;     /* alive counters of the transmitted messages */
+    e2e_p02_rx_t rx_e2e;   /* PlantSensors receive-side E2E state */
+    e2e_p02_tx_t tx_valve; /* alive counters of the transmitted messages */
     e2e_p02_tx_t tx_status1;
     e2e_p02_tx_t tx_status2;
     ecu_can_mailbox_t mailbox;
     ecu_can_counters_t cnt;
-    uint8_t stale_latched;     /* a release found the sample stale; cleared by the next sample */
-    uint8_t release_counter;   /* sample counter latched by the last ecu_can_note_release() */
+    uint8_t stale_latched;   /* a release found the sample stale; cleared by the next sample */
+    uint8_t release_counter; /* sample counter latched by the last ecu_can_note_release() */
 } ecu_can_t;
 
 /* The default configuration (ECU_CAN_CONFIG_DEFAULT). */

@@ -104,7 +104,7 @@ uint32_t fx_sqrt_round_seeded(uint64_t n_in, uint32_t *seed)
     uint64_t x = 0U;
     if (n != 0U)
     {
-        const uint64_t sd = (uint64_t)*seed;                 /* < 2^31: sd^2 < 2^62 */
+        const uint64_t sd = (uint64_t)*seed; /* < 2^31: sd^2 < 2^62 */
         const uint64_t sd2 = sd * sd;
         /* a seed within a factor 2 of the root converges in ~2 steps; otherwise use 2^(k/2) */
         const uint64_t x0 = ((sd != 0U) && (sd2 <= (n << 2U)) && ((sd2 << 2U) >= n))
@@ -120,12 +120,11 @@ uint32_t fx_sqrt_round_seeded(uint64_t n_in, uint32_t *seed)
 int32_t fx_cos2_q30(int32_t theta_q29)
 {
     /* (-4)^j / (2j)! in Q30, j = 0..7: cos(theta) = sum_j c_j u^j with u = theta^2 / 4. */
-    static const int32_t cos_c[8] = {
-        1073741824, -2147483648, 715827883, -95443718, 6817408, -302996, 9182, -202
-    };
-    const int32_t th = fx_clamp32(theta_q29, 0, FX_THETA_MAX_Q29);     /* [0, 1.5] in Q29 */
-    const uint64_t th2 = ((uint64_t)th * (uint64_t)th) >> 29U;        /* theta^2/4 in Q31 */
-    const int32_t u = (int32_t)th2;                                     /* <= 0.5625: fits */
+    static const int32_t cos_c[8] = {1073741824, -2147483648, 715827883, -95443718,
+                                     6817408,    -302996,     9182,      -202};
+    const int32_t th = fx_clamp32(theta_q29, 0, FX_THETA_MAX_Q29); /* [0, 1.5] in Q29 */
+    const uint64_t th2 = ((uint64_t)th * (uint64_t)th) >> 29U;     /* theta^2/4 in Q31 */
+    const int32_t u = (int32_t)th2;                                /* <= 0.5625: fits */
     int64_t h;
     uint32_t j;
     int32_t c;
@@ -145,41 +144,39 @@ int32_t fx_cos2_q30(int32_t theta_q29)
         /* |h| <= 2 in Q30 for every partial sum (README), u < 1: no overflow */
         h = (int64_t)cos_c[j - 1U] + fx_mul_rs((int32_t)h, u, 31U);
     }
-    c = fx_sat32(h);                                                   /* cos, Q30 */
-    return fx_sat32(fx_mul_rs(c, c, 30U));                            /* cos^2, Q30 */
+    c = fx_sat32(h);                       /* cos, Q30 */
+    return fx_sat32(fx_mul_rs(c, c, 30U)); /* cos^2, Q30 */
 }
 
 int32_t fx_tanh_q30(int32_t x_q27)
 {
     /* 2^(-j/8) in Q30, j = 0..7. */
-    static const int32_t exp2_tab[8] = {
-        1073741824, 984625594, 902905651, 827968132, 759250125, 696235434, 638450708, 585461881
-    };
+    static const int32_t exp2_tab[8] = {1073741824, 984625594, 902905651, 827968132,
+                                        759250125,  696235434, 638450708, 585461881};
     /* 1/k! in Q30, k = 0..6: exp(-r) = sum_k (-r)^k / k!. */
-    static const int32_t exp_c[7] = {
-        1073741824, 1073741824, 536870912, 178956971, 44739243, 8947849, 1491308
-    };
-    const int32_t log2e_q30 = 1549082005;   /* log2(e) */
-    const int32_t ln2_q31 = 1488522236;     /* ln(2) */
+    static const int32_t exp_c[7] = {1073741824, 1073741824, 536870912, 178956971,
+                                     44739243,   8947849,    1491308};
+    const int32_t log2e_q30 = 1549082005; /* log2(e) */
+    const int32_t ln2_q31 = 1488522236;   /* ln(2) */
     int32_t r;
     if (x_q27 <= 0)
     {
         r = 0;
     }
-    else if (x_q27 >= (int32_t)1476395008)  /* 11 in Q27 */
+    else if (x_q27 >= (int32_t)1476395008) /* 11 in Q27 */
     {
-        r = FX_ONE_Q30;                    /* 1 - tanh(11) < 2^-31 */
+        r = FX_ONE_Q30; /* 1 - tanh(11) < 2^-31 */
     }
     else
     {
         /* y = 2x: the Q27 raw value of x is the Q26 raw value of y.  t = y log2(e), Q56. */
         const uint64_t t = (uint64_t)x_q27 * (uint64_t)log2e_q30;
-        const uint32_t n = (uint32_t)(t >> 56U);                        /* <= 31 */
-        const uint64_t f = t & 0xFFFFFFFFFFFFFFU;                      /* [0, 1), Q56 */
-        const uint32_t jj = (uint32_t)(f >> 53U);                       /* 0..7 */
-        const uint64_t g64 = (f & 0x1FFFFFFFFFFFFFU) >> 25U;                 /* < 1/8, Q31 */
+        const uint32_t n = (uint32_t)(t >> 56U);             /* <= 31 */
+        const uint64_t f = t & 0xFFFFFFFFFFFFFFU;            /* [0, 1), Q56 */
+        const uint32_t jj = (uint32_t)(f >> 53U);            /* 0..7 */
+        const uint64_t g64 = (f & 0x1FFFFFFFFFFFFFU) >> 25U; /* < 1/8, Q31 */
         const int32_t g = (int32_t)g64;
-        const int32_t rr = (int32_t)fx_mul_rs(g, ln2_q31, 31U);       /* g ln2 < 0.087, Q31 */
+        const int32_t rr = (int32_t)fx_mul_rs(g, ln2_q31, 31U); /* g ln2 < 0.087, Q31 */
         int64_t h = (int64_t)exp_c[6];
         uint32_t k;
         int64_t e;
@@ -191,7 +188,7 @@ int32_t fx_tanh_q30(int32_t x_q27)
         e = fx_rsr64((int64_t)exp2_tab[jj] * h, 30U + n);
         /* tanh = (1 - E) / (1 + E) in Q30 */
         r = (int32_t)fx_div_round(fx_scale64((int64_t)FX_ONE_Q30 - e, 30U),
-                                   (int64_t)FX_ONE_Q30 + e);
+                                  (int64_t)FX_ONE_Q30 + e);
     }
     return r;
 }
@@ -199,25 +196,24 @@ int32_t fx_tanh_q30(int32_t x_q27)
 int32_t fx_atan_q30(int64_t t_q40)
 {
     /* (-1)^k / (2k + 1) in Q30, k = 0..6. */
-    static const int32_t atan_c[7] = {
-        1073741824, -357913941, 214748365, -153391689, 119304647, -97612893, 82595525
-    };
-    const int32_t pi6_q30 = 562209904;      /* pi/6 */
+    static const int32_t atan_c[7] = {1073741824, -357913941, 214748365, -153391689,
+                                      119304647,  -97612893,  82595525};
+    const int32_t pi6_q30 = 562209904;       /* pi/6 */
     const int32_t inv_sqrt3_q30 = 619925131; /* 1/sqrt(3) */
-    const int32_t tan_pi12_q30 = 287708255; /* tan(pi/12) = 2 - sqrt(3) */
-    int32_t s;                              /* reduced argument, Q30 */
-    int32_t base = 0;                       /* Q30 */
+    const int32_t tan_pi12_q30 = 287708255;  /* tan(pi/12) = 2 - sqrt(3) */
+    int32_t s;                               /* reduced argument, Q30 */
+    int32_t base = 0;                        /* Q30 */
     int inverted = 0;
     int32_t z;
     int64_t h;
     uint32_t k;
     int32_t a;
     const int64_t t = (t_q40 < 0) ? 0 : t_q40;
-    if (t > (int64_t)1099511627776)         /* 1.0 in Q40 */
+    if (t > (int64_t)1099511627776) /* 1.0 in Q40 */
     {
         /* t > 1: atan t = pi/2 - atan(1/t); 1/t = 2^62 / t_Q32 in Q30 (t_Q32 >= 2^32). */
         const int64_t t32 = fx_rsr64(t, 8U);
-        s = (int32_t)fx_div_round((int64_t)4611686018427387904, t32);   /* 2^62 */
+        s = (int32_t)fx_div_round((int64_t)4611686018427387904, t32); /* 2^62 */
         inverted = 1;
     }
     else
@@ -253,31 +249,26 @@ uint64_t fx_exp_neg_u(uint32_t y_q16, uint32_t out_q)
 {
     /* 2^(-i/32) in Q63, i = 0..31. */
     static const uint64_t exp2_tab_q63[32] = {
-        9223372036854775808U, 9025734193507008925U, 8832331321595618838U,
-        8643072674415606502U, 8457869449776733335U, 8276634748336579668U,
-        8099283532826439817U, 7925732588150922155U, 7755900482342532474U,
-        7589707528352920109U, 7427075746662858866U, 7267928828693418961U,
-        7112192101001162095U, 6959792490240559659U, 6810658488877194079U,
-        6664720121635655541U, 6521908912666391106U, 6382157853416100552U,
-        6245401371186603363U, 6111575298367424380U, 5980616842327661685U,
-        5852464555953009676U, 5727058308814112983U, 5604339258952723100U,
-        5484249825272419512U, 5366733660520940721U, 5251735624851448219U,
-        5139201759950318048U, 5029079263719320435U, 4921316465500308116U,
-        4815862801830788490U, 4712668792719003884U
-    };
+        9223372036854775808U, 9025734193507008925U, 8832331321595618838U, 8643072674415606502U,
+        8457869449776733335U, 8276634748336579668U, 8099283532826439817U, 7925732588150922155U,
+        7755900482342532474U, 7589707528352920109U, 7427075746662858866U, 7267928828693418961U,
+        7112192101001162095U, 6959792490240559659U, 6810658488877194079U, 6664720121635655541U,
+        6521908912666391106U, 6382157853416100552U, 6245401371186603363U, 6111575298367424380U,
+        5980616842327661685U, 5852464555953009676U, 5727058308814112983U, 5604339258952723100U,
+        5484249825272419512U, 5366733660520940721U, 5251735624851448219U, 5139201759950318048U,
+        5029079263719320435U, 4921316465500308116U, 4815862801830788490U, 4712668792719003884U};
     /* exp(-v) = sum_k (-1)^k v^k / k!, 1/k! in Q62, k = 0..6; v < ln2/32: trunc < 5e-16. */
     static const uint64_t exp_coef_q62[7] = {
-        4611686018427387904U, 4611686018427387904U, 2305843009213693952U,
-        768614336404564651U, 192153584101141163U, 38430716820228233U, 6405119470038039U
-    };
-    const uint64_t log2e_q41 = 3172519945584U;        /* round(log2(e) * 2^41) */
-    const uint64_t ln2_q64 = 12786308645202655660U;   /* round(ln(2) * 2^64) */
-    const uint64_t w = (uint64_t)y_q16 * log2e_q41;   /* Q57, < 2^63.6 */
-    const uint64_t kw = w >> 57U;                     /* integer part, <= 92 */
-    const uint64_t f = w & ((FX_ONE_Q63 / 64U) - 1U); /* fraction, Q57 */
-    const uint64_t iw = f >> 52U;                     /* 0..31 */
+        4611686018427387904U, 4611686018427387904U, 2305843009213693952U, 768614336404564651U,
+        192153584101141163U,  38430716820228233U,   6405119470038039U};
+    const uint64_t log2e_q41 = 3172519945584U;          /* round(log2(e) * 2^41) */
+    const uint64_t ln2_q64 = 12786308645202655660U;     /* round(ln(2) * 2^64) */
+    const uint64_t w = (uint64_t)y_q16 * log2e_q41;     /* Q57, < 2^63.6 */
+    const uint64_t kw = w >> 57U;                       /* integer part, <= 92 */
+    const uint64_t f = w & ((FX_ONE_Q63 / 64U) - 1U);   /* fraction, Q57 */
+    const uint64_t iw = f >> 52U;                       /* 0..31 */
     const uint64_t r = f & ((FX_ONE_Q63 / 2048U) - 1U); /* Q57, < 1/32 */
-    const uint64_t v = fx_umul_shr(r, ln2_q64, 59);   /* r ln2, Q57 x Q64 -> Q62 */
+    const uint64_t v = fx_umul_shr(r, ln2_q64, 59);     /* r ln2, Q57 x Q64 -> Q62 */
     const uint64_t p = fx_alt_poly_q62(exp_coef_q62, 7U, v);
     const uint32_t sh = (125U - out_q) + (uint32_t)kw; /* Q125 -> Q(out_q), <= 187 */
     return fx_umul_shr(exp2_tab_q63[iw], p, (int32_t)sh);

@@ -44,7 +44,8 @@ void pabeso_gains(const aseha_obs_cfg_t *cfg, int32_t w_q23, int32_t G[4], int32
     wp[0] = w_q23;
     for (i = 1U; i < 4U; i++)
     {
-        wp[i] = fx_sat32(fx_mul_rs(wp[i - 1U], w_q23, (cfg->q_w[i - 1U] + PABESO_Q_W) - cfg->q_w[i]));
+        wp[i] = fx_sat32(
+            fx_mul_rs(wp[i - 1U], w_q23, (cfg->q_w[i - 1U] + PABESO_Q_W) - cfg->q_w[i]));
     }
     for (i = 0U; i < 4U; i++)
     {
@@ -57,9 +58,12 @@ void pabeso_gains(const aseha_obs_cfg_t *cfg, int32_t w_q23, int32_t G[4], int32
 static void obs_products(const aseha_obs_cfg_t *cfg, const int32_t G[4], int32_t e1,
                          pabeso_est_t *est, uint32_t *fl)
 {
-    est->ge2 = fx_sat32_f(fx_mul_rs(G[1], e1, (cfg->q_g[1] + PABESO_Q_E1) - PABESO_Q_GE2), fl, ASEHA_F_OBS_SAT);
-    est->ge3 = fx_sat32_f(fx_mul_rs(G[2], e1, (cfg->q_g[2] + PABESO_Q_E1) - PABESO_Q_GE3), fl, ASEHA_F_OBS_SAT);
-    est->ge4 = fx_sat32_f(fx_mul_rs(G[3], e1, (cfg->q_g[3] + PABESO_Q_E1) - PABESO_Q_GE4), fl, ASEHA_F_OBS_SAT);
+    est->ge2 = fx_sat32_f(fx_mul_rs(G[1], e1, (cfg->q_g[1] + PABESO_Q_E1) - PABESO_Q_GE2), fl,
+                          ASEHA_F_OBS_SAT);
+    est->ge3 = fx_sat32_f(fx_mul_rs(G[2], e1, (cfg->q_g[2] + PABESO_Q_E1) - PABESO_Q_GE3), fl,
+                          ASEHA_F_OBS_SAT);
+    est->ge4 = fx_sat32_f(fx_mul_rs(G[3], e1, (cfg->q_g[3] + PABESO_Q_E1) - PABESO_Q_GE4), fl,
+                          ASEHA_F_OBS_SAT);
 }
 
 void pabeso_gain_products(const aseha_obs_cfg_t *cfg, int32_t w_q23, int32_t e1_q31,
@@ -75,14 +79,15 @@ void pabeso_gain_products(const aseha_obs_cfg_t *cfg, int32_t w_q23, int32_t e1_
 
 static int32_t obs_pabeso_bandwidth(const aseha_obs_cfg_t *cfg, int32_t P_L_q4)
 {
-    const int64_t dev = (int64_t)fx_mag64((int64_t)P_L_q4 - (int64_t)cfg->P_nom); /* Q4 Pa, < 2^32 */
+    const int64_t dev = (int64_t)fx_mag64((int64_t)P_L_q4
+                                          - (int64_t)cfg->P_nom); /* Q4 Pa, < 2^32 */
     int32_t w_d = cfg->w_min;
     if (dev >= (int64_t)cfg->delta_P)
     {
         /* eta (dev - delta_P) / P_max: Q4 x Q48 = Q52 -> Q27, clamped below 16 */
         const int64_t arg = fx_mul64x32(dev - (int64_t)cfg->delta_P, cfg->eta_pmax, 25U);
-        const int32_t x = fx_sat32(arg);                                /* >= 0 */
-        const int32_t th = fx_tanh_q30(x);                              /* Q30, [0, 1] */
+        const int32_t x = fx_sat32(arg);   /* >= 0 */
+        const int32_t th = fx_tanh_q30(x); /* Q30, [0, 1] */
         w_d = fx_sat32((int64_t)cfg->w_min + fx_mul_rs(cfg->w_span, th, 30U));
     }
     return w_d;
@@ -109,8 +114,7 @@ static int32_t obs_law(pabeso_t *o, int32_t e1, int32_t P_L, int32_t *w_d_out)
             o->sr = 0;
             o->s_started = 1U;
         }
-        w = fx_clamp32(fx_sat32((int64_t)o->s + fx_mul_rs(c->K_f, w_d, 31U)), c->w_min,
-                        c->w_max);
+        w = fx_clamp32(fx_sat32((int64_t)o->s + fx_mul_rs(c->K_f, w_d, 31U)), c->w_min, c->w_max);
         /* s+ = s + (a - 1) s + (1 - a)(1 - K_f) w_d: Q31 x Q23 = Q54, remainder kept */
         {
             const int64_t inc = ((int64_t)c->s_decay * (int64_t)o->s)
@@ -125,7 +129,7 @@ static int32_t obs_law(pabeso_t *o, int32_t e1, int32_t P_L, int32_t *w_d_out)
     }
     else if (c->law == ASEHA_LAW_VBESO)
     {
-        const int64_t a = (int64_t)fx_mag64((int64_t)e1);               /* Q31 m */
+        const int64_t a = (int64_t)fx_mag64((int64_t)e1); /* Q31 m */
         w = c->w_min;
         if (a > (int64_t)c->vb_delta)
         {
@@ -145,8 +149,7 @@ static int32_t obs_law(pabeso_t *o, int32_t e1, int32_t P_L, int32_t *w_d_out)
     return w;
 }
 
-void pabeso_estimate(pabeso_t *o, int32_t x_q31, int32_t p_p_pa, int32_t p_r_pa,
-                     pabeso_est_t *est)
+void pabeso_estimate(pabeso_t *o, int32_t x_q31, int32_t p_p_pa, int32_t p_r_pa, pabeso_est_t *est)
 {
     const aseha_obs_cfg_t *c = o->cfg;
     uint32_t i;
@@ -189,10 +192,10 @@ static inline obs_stage_t obs_stage(int32_t h, int32_t hal, int32_t hbe, int32_t
                                     int32_t zs4, int64_t C1, int64_t C2, int64_t C3)
 {
     obs_stage_t d;
-    d.d1 = fx_mul_rs(h, zs2, 21U) + C1;                                 /* Q39 x Q29 -> Q47 */
-    d.d2 = fx_mul_rs(h, zs3, 16U) + C2;                                 /* Q39 x Q22 -> Q45 */
-    d.d3 = fx_mul_rs(hal, zs2, 14U) + fx_mul_rs(hbe, zs3, 18U)        /* Q23 x Q29, Q34 x Q22 */
-           + fx_mul_rs(h, zs4, 21U) + C3;                                /* Q39 x Q20 -> Q38 */
+    d.d1 = fx_mul_rs(h, zs2, 21U) + C1;                        /* Q39 x Q29 -> Q47 */
+    d.d2 = fx_mul_rs(h, zs3, 16U) + C2;                        /* Q39 x Q22 -> Q45 */
+    d.d3 = fx_mul_rs(hal, zs2, 14U) + fx_mul_rs(hbe, zs3, 18U) /* Q23 x Q29, Q34 x Q22 */
+           + fx_mul_rs(h, zs4, 21U) + C3;                      /* Q39 x Q20 -> Q38 */
     return d;
 }
 
@@ -207,7 +210,7 @@ static inline int32_t obs_update(int32_t z, int64_t a, int64_t b, int64_t c, int
 void pabeso_propagate(pabeso_t *o, const aseha_terms_t *t, int32_t gamma_q38, int32_t u_nA)
 {
     const aseha_obs_cfg_t *c = o->cfg;
-    const int32_t h = c->h;                                              /* Q39 s */
+    const int32_t h = c->h; /* Q39 s */
     /* h alpha_h: Q15 x Q39 -> Q23 (|.| < 140); h beta_h: Q25 x Q39 -> Q34 (|.| < 0.11) */
     const int32_t hal = fx_sat32(fx_mul_rs(t->alpha_h, h, 31U));
     const int32_t hbe = fx_sat32(fx_mul_rs(t->beta_h, h, 30U));
@@ -231,12 +234,15 @@ void pabeso_propagate(pabeso_t *o, const aseha_terms_t *t, int32_t gamma_q38, in
     const int32_t z4f = fx_sat32((int64_t)z4 + fx_rsr64(C4, PABESO_XB));
     /* stage states are rounded to the state formats and saturated (never wrap) */
     const obs_stage_t k1 = obs_stage(h, hal, hbe, z2, z3, z4, C1, C2, C3);
-    const obs_stage_t k2 = obs_stage(h, hal, hbe, fx_sat32((int64_t)z2 + fx_rsr64(k1.d2, PABESO_XB + 1U)),
-                                     fx_sat32((int64_t)z3 + fx_rsr64(k1.d3, PABESO_XB + 1U)), z4h, C1, C2, C3);
-    const obs_stage_t k3 = obs_stage(h, hal, hbe, fx_sat32((int64_t)z2 + fx_rsr64(k2.d2, PABESO_XB + 1U)),
-                                     fx_sat32((int64_t)z3 + fx_rsr64(k2.d3, PABESO_XB + 1U)), z4h, C1, C2, C3);
-    const obs_stage_t k4 = obs_stage(h, hal, hbe, fx_sat32((int64_t)z2 + fx_rsr64(k3.d2, PABESO_XB)),
-                                     fx_sat32((int64_t)z3 + fx_rsr64(k3.d3, PABESO_XB)), z4f, C1, C2, C3);
+    const obs_stage_t k2 = obs_stage(
+        h, hal, hbe, fx_sat32((int64_t)z2 + fx_rsr64(k1.d2, PABESO_XB + 1U)),
+        fx_sat32((int64_t)z3 + fx_rsr64(k1.d3, PABESO_XB + 1U)), z4h, C1, C2, C3);
+    const obs_stage_t k3 = obs_stage(
+        h, hal, hbe, fx_sat32((int64_t)z2 + fx_rsr64(k2.d2, PABESO_XB + 1U)),
+        fx_sat32((int64_t)z3 + fx_rsr64(k2.d3, PABESO_XB + 1U)), z4h, C1, C2, C3);
+    const obs_stage_t k4 = obs_stage(
+        h, hal, hbe, fx_sat32((int64_t)z2 + fx_rsr64(k3.d2, PABESO_XB)),
+        fx_sat32((int64_t)z3 + fx_rsr64(k3.d3, PABESO_XB)), z4f, C1, C2, C3);
     o->z[0] = obs_update(o->z[0], k1.d1, k2.d1, k3.d1, k4.d1, &o->zr[0], &o->flags);
     o->z[1] = obs_update(z2, k1.d2, k2.d2, k3.d2, k4.d2, &o->zr[1], &o->flags);
     o->z[2] = obs_update(z3, k1.d3, k2.d3, k3.d3, k4.d3, &o->zr[2], &o->flags);
@@ -244,8 +250,8 @@ void pabeso_propagate(pabeso_t *o, const aseha_terms_t *t, int32_t gamma_q38, in
     o->held = 0U;
 }
 
-void pabeso_step(pabeso_t *o, int32_t x_q31, int32_t p_p_pa, int32_t p_r_pa,
-                 const aseha_terms_t *t, int32_t gamma_q38, int32_t u_nA, pabeso_est_t *est)
+void pabeso_step(pabeso_t *o, int32_t x_q31, int32_t p_p_pa, int32_t p_r_pa, const aseha_terms_t *t,
+                 int32_t gamma_q38, int32_t u_nA, pabeso_est_t *est)
 {
     pabeso_estimate(o, x_q31, p_p_pa, p_r_pa, est);
     pabeso_propagate(o, t, gamma_q38, u_nA);

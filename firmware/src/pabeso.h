@@ -58,7 +58,7 @@
 #define PABESO_Q_Z4 20U /**< z4: Q20 m/s^3 */
 
 /** Extra fraction bits of the RK4 increments (and remainders) over the state formats. */
-#define PABESO_XB 16U
+#define PABESO_XB     16U
 #define PABESO_Q_INC1 (PABESO_Q_Z1 + PABESO_XB) /**< T z1' increments: Q47 m */
 #define PABESO_Q_INC2 (PABESO_Q_Z2 + PABESO_XB) /**< T z2' increments: Q45 m/s */
 #define PABESO_Q_INC3 (PABESO_Q_Z3 + PABESO_XB) /**< T z3' increments: Q38 m/s^2 */
@@ -86,19 +86,19 @@ typedef struct
 typedef struct
 {
     const aseha_obs_cfg_t *cfg;
-    int32_t z[4];    /**< Q31 m, Q29 m/s, Q22 m/s^2, Q20 m/s^3 */
-    int32_t zr[4];   /**< rounding remainders of z, Q47, Q45, Q38, Q36 (|zr| <= 2^15) */
-    int32_t s;       /**< Q23 rad/s  PABESO filter state s = w_opt - K_f w_d */
-    int32_t sr;      /**< remainder of s, Q54 (|sr| <= 2^30) */
+    int32_t z[4];       /**< Q31 m, Q29 m/s, Q22 m/s^2, Q20 m/s^3 */
+    int32_t zr[4];      /**< rounding remainders of z, Q47, Q45, Q38, Q36 (|zr| <= 2^15) */
+    int32_t s;          /**< Q23 rad/s  PABESO filter state s = w_opt - K_f w_d */
+    int32_t sr;         /**< remainder of s, Q54 (|sr| <= 2^30) */
     uint32_t s_started; /**< 0 until the first estimate (s0 = (1 - K_f) w_d) */
-    uint32_t held;   /**< 1 between estimate and propagate */
-    int32_t w;       /**< Q23 rad/s  held bandwidth */
-    int32_t e1;      /**< Q31 m      held innovation */
+    uint32_t held;      /**< 1 between estimate and propagate */
+    int32_t w;          /**< Q23 rad/s  held bandwidth */
+    int32_t e1;         /**< Q31 m      held innovation */
     /* gains of the last bandwidth (recomputed only when w changes) */
-    int32_t g_w;     /**< Q23 rad/s  bandwidth of G, HG (0: none yet) */
-    int32_t G[4];    /**< l_i w^i in Q(cfg->q_g[i]) (default Q22 1/s, Q16, Q12, Q8) */
-    int32_t HG[4];   /**< T l_i w^i in Q(cfg->q_hg[i]) (default Q32, Q26, Q22, Q18) */
-    uint32_t flags;  /**< saturation flags of the current tick */
+    int32_t g_w;    /**< Q23 rad/s  bandwidth of G, HG (0: none yet) */
+    int32_t G[4];   /**< l_i w^i in Q(cfg->q_g[i]) (default Q22 1/s, Q16, Q12, Q8) */
+    int32_t HG[4];  /**< T l_i w^i in Q(cfg->q_hg[i]) (default Q32, Q26, Q22, Q18) */
+    uint32_t flags; /**< saturation flags of the current tick */
 } pabeso_t;
 
 void pabeso_init(pabeso_t *o, const aseha_obs_cfg_t *cfg);
@@ -106,15 +106,14 @@ void pabeso_init(pabeso_t *o, const aseha_obs_cfg_t *cfg);
 void pabeso_reset(pabeso_t *o, const int32_t z0[4]);
 
 /** Bandwidth law + innovation: fills est, holds e1 and w for pabeso_propagate(). */
-void pabeso_estimate(pabeso_t *o, int32_t x_q31, int32_t p_p_pa, int32_t p_r_pa,
-                     pabeso_est_t *est);
+void pabeso_estimate(pabeso_t *o, int32_t x_q31, int32_t p_p_pa, int32_t p_r_pa, pabeso_est_t *est);
 
 /** One RK4 step with the applied command u (nA) and gamma_u of sign(u) (Q38 (m/s^3)/nA). */
 void pabeso_propagate(pabeso_t *o, const aseha_terms_t *t, int32_t gamma_q38, int32_t u_nA);
 
 /** Eq. 10's estimate and propagation in one call (observer-only use). */
-void pabeso_step(pabeso_t *o, int32_t x_q31, int32_t p_p_pa, int32_t p_r_pa,
-                 const aseha_terms_t *t, int32_t gamma_q38, int32_t u_nA, pabeso_est_t *est);
+void pabeso_step(pabeso_t *o, int32_t x_q31, int32_t p_p_pa, int32_t p_r_pa, const aseha_terms_t *t,
+                 int32_t gamma_q38, int32_t u_nA, pabeso_est_t *est);
 
 /** Gains of eq. 9 for a bandwidth: G = l_i w^i, HG = T l_i w^i (formats as pabeso_t). */
 void pabeso_gains(const aseha_obs_cfg_t *cfg, int32_t w_q23, int32_t G[4], int32_t HG[4]);

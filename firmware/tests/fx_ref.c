@@ -25,14 +25,14 @@
  * Constants
  * ------------------------------------------------------------------------------------- */
 
-#define FXR_U32_CAP     ((uint64_t)0x100000000U)        /* 2^32 > any int32 magnitude */
-#define FXR_INT32_MAG   ((uint64_t)0x80000000U)         /* 2^31 = |INT32_MIN| */
-#define FXR_ONE_Q62     ((uint64_t)0x4000000000000000U)
-#define FXR_ONE_Q63     ((uint64_t)0x8000000000000000U)
-#define FXR_I32_MIN     ((int32_t)INT32_MIN)
-#define FXR_I32_MAX     ((int32_t)INT32_MAX)
+#define FXR_U32_CAP   ((uint64_t)0x100000000U) /* 2^32 > any int32 magnitude */
+#define FXR_INT32_MAG ((uint64_t)0x80000000U)  /* 2^31 = |INT32_MIN| */
+#define FXR_ONE_Q62   ((uint64_t)0x4000000000000000U)
+#define FXR_ONE_Q63   ((uint64_t)0x8000000000000000U)
+#define FXR_I32_MIN   ((int32_t)INT32_MIN)
+#define FXR_I32_MAX   ((int32_t)INT32_MAX)
 
-#define FXR_TANH_SAT_X_Q16   ((uint64_t)786432U)         /* 12.0 in Q16 */
+#define FXR_TANH_SAT_X_Q16 ((uint64_t)786432U) /* 12.0 in Q16 */
 
 /* ---------------------------------------------------------------------------------------
  * Internal types
@@ -99,7 +99,7 @@ static uint64_t fxr_urshift_round(uint64_t mag, int32_t s)
     {
         const uint32_t us = (uint32_t)s;
         const uint32_t us1 = us - 1U;
-        r = (mag >> us) + ((mag >> us1) & 1U);   /* + first bit shifted out */
+        r = (mag >> us) + ((mag >> us1) & 1U); /* + first bit shifted out */
     }
     return r;
 }
@@ -210,7 +210,7 @@ static uint64_t fxr_sqrt_round_shr(uint64_t n, int32_t m)
 /* round(sqrt(x / 2^q_in) * 2^q_out) for x > 0, q_in, q_out in [-64, 64]; saturated. */
 static int32_t fxr_sqrt_impl(int32_t x, int32_t q_in, int32_t q_out)
 {
-    const int32_t e = (2 * q_out) - q_in;  /* result = round(sqrt(x * 2^e)) */
+    const int32_t e = (2 * q_out) - q_in; /* result = round(sqrt(x * 2^e)) */
     const uint64_t xm = (x > 0) ? (uint64_t)x : 0U;
     uint64_t r;
     if (xm == 0U)
@@ -231,11 +231,11 @@ static int32_t fxr_sqrt_impl(int32_t x, int32_t q_in, int32_t q_out)
     }
     else if ((e % 2) == 0)
     {
-        r = fxr_sqrt_round_shr(xm, -e / 2);             /* sqrt(x) / 2^(-e/2) */
+        r = fxr_sqrt_round_shr(xm, -e / 2); /* sqrt(x) / 2^(-e/2) */
     }
     else
     {
-        r = fxr_sqrt_round_shr(2U * xm, (1 - e) / 2);   /* sqrt(2x) / 2^((1-e)/2) */
+        r = fxr_sqrt_round_shr(2U * xm, (1 - e) / 2); /* sqrt(2x) / 2^((1-e)/2) */
     }
     return fxr_sat_mag(false, r);
 }
@@ -245,30 +245,26 @@ static void fxr_sincos_reduced(uint64_t tm, uint64_t *sm, uint64_t *cm)
 {
     /* cos t = sum_k (-1)^k z^k / (2k)!, z = t^2; 1/(2k)! in Q62.  Truncation < 1e-15. */
     static const uint64_t cos_coef_q62[8] = {
-        4611686018427387904U, 2305843009213693952U, 192153584101141163U,
-        6405119470038039U, 114377133393536U, 1270857037706U, 9627704831U, 52899477U
-    };
+        4611686018427387904U, 2305843009213693952U, 192153584101141163U, 6405119470038039U,
+        114377133393536U,     1270857037706U,       9627704831U,         52899477U};
     /* sin(t) / t = sum_k (-1)^k z^k / (2k+1)!; 1/(2k+1)! in Q62.  Truncation < 1e-16. */
     static const uint64_t sinc_coef_q62[8] = {
-        4611686018427387904U, 768614336404564651U, 38430716820228233U,
-        915017067148291U, 12708570377060U, 115532457973U, 740592679U, 3526632U
-    };
-    const uint64_t z = fx_umul_shr(tm, tm, 60);                         /* t^2, Q62 */
+        4611686018427387904U, 768614336404564651U, 38430716820228233U, 915017067148291U,
+        12708570377060U,      115532457973U,       740592679U,         3526632U};
+    const uint64_t z = fx_umul_shr(tm, tm, 60); /* t^2, Q62 */
     *cm = fx_alt_poly_q62(cos_coef_q62, 8U, z);
-    *sm = fx_umul_shr(tm, fx_alt_poly_q62(sinc_coef_q62, 8U, z), 61);  /* Q61 x Q62 -> Q62 */
+    *sm = fx_umul_shr(tm, fx_alt_poly_q62(sinc_coef_q62, 8U, z), 61); /* Q61 x Q62 -> Q62 */
 }
 
 /* Core: sin and cos of theta (Q29, any value) in Q62, error < 2^-60. */
 static fxr_sc_t fxr_sincos_q62(int32_t theta_q29)
 {
     /* k * pi/2 in Q61, k = 0..3: round(k * pi/2 * 2^61). */
-    static const uint64_t kpi2_q61[4] = {
-        0U, 3622009729038561421U, 7244019458077122842U, 10866029187115684264U
-    };
+    static const uint64_t kpi2_q61[4] = {0U, 3622009729038561421U, 7244019458077122842U,
+                                         10866029187115684264U};
     /* Quadrant thresholds (2j + 1) * pi/4 in Q61, j = 0..2. */
-    static const uint64_t qtr_q61[3] = {
-        1811004864519280711U, 5433014593557842132U, 9055024322596403553U
-    };
+    static const uint64_t qtr_q61[3] = {1811004864519280711U, 5433014593557842132U,
+                                        9055024322596403553U};
     const uint64_t a = fx_mag64((int64_t)theta_q29) << 32U; /* |theta| in Q61, <= 2^63 */
     uint32_t k = 0U;
     bool tneg;
@@ -449,7 +445,7 @@ int32_t fxr_div_q(int32_t num, int32_t den, int shift)
     else
     {
         r = fxr_div_mag((num < 0) != (den < 0), fx_mag64((int64_t)num), fx_mag64((int64_t)den),
-                       fxr_clamp_int(shift, -64, 96));
+                        fxr_clamp_int(shift, -64, 96));
     }
     return r;
 }
@@ -528,8 +524,8 @@ int32_t fxr_tanh_q16(int32_t x_q16)
     }
     else
     {
-        const uint32_t y = 2U * (uint32_t)ax;                /* 2|x| in Q16, < 2^21 */
-        const uint64_t e = fx_exp_neg_u(y, 62U);           /* exp(-2|x|), Q62 */
+        const uint32_t y = 2U * (uint32_t)ax;    /* 2|x| in Q16, < 2^21 */
+        const uint64_t e = fx_exp_neg_u(y, 62U); /* exp(-2|x|), Q62 */
         t = fxr_udiv_shl_round(FXR_ONE_Q62 - e, FXR_ONE_Q62 + e, 30);
     }
     return fxr_sat_mag(x_q16 < 0, t);
@@ -565,7 +561,7 @@ void fxr_sincos_q30(int32_t theta_q29, int32_t *sin_q30, int32_t *cos_q30)
 int32_t fxr_cos2_q30(int32_t theta_q29)
 {
     const uint64_t cm = fx_mag64(fxr_sincos_q62(theta_q29).c);
-    return fxr_sat_mag(false, fx_umul_shr(cm, cm, 94));   /* Q124 -> Q30 */
+    return fxr_sat_mag(false, fx_umul_shr(cm, cm, 94)); /* Q124 -> Q30 */
 }
 
 fxr_status_t fxr_tan_q23(int32_t theta_q29, int32_t *tan_q23)
@@ -584,7 +580,7 @@ fxr_status_t fxr_sec2_q23(int32_t theta_q29, int32_t *sec2_q23)
     int32_t th = 0;
     const fxr_status_t st = fxr_guard_theta(theta_q29, &th);
     const uint64_t cm = fx_mag64(fxr_sincos_q62(th).c);
-    const uint64_t c2 = fx_umul_shr(cm, cm, 62);          /* cos^2 >= 0.005, Q62 */
+    const uint64_t c2 = fx_umul_shr(cm, cm, 62); /* cos^2 >= 0.005, Q62 */
     /* 1.0 / cos^2 (both Q62) with 23 fraction bits, exact long division */
     *sec2_q23 = fxr_sat_mag(false, fxr_udiv_shl_round(FXR_ONE_Q62, c2, 23));
     return st;

@@ -38,8 +38,8 @@
 /** Status returned by the guarded functions. */
 typedef enum
 {
-    FXR_OK = 0,        /**< Input inside the documented domain, result not clamped. */
-    FXR_SATURATED = 1  /**< Input was clamped to the domain bound, result is the bound's. */
+    FXR_OK = 0,       /**< Input inside the documented domain, result not clamped. */
+    FXR_SATURATED = 1 /**< Input was clamped to the domain bound, result is the bound's. */
 } fxr_status_t;
 
 /* ---------------------------------------------------------------------------------------

@@ -140,18 +140,18 @@ static void test_mul64x32(void)
         }
     }
     CHECK(bad == 0);
-    CHECK(fx_mul64x32(INT64_MIN, INT32_MIN, 0U) == INT64_MAX);  /* 2^94: saturates */
-    CHECK(fx_mul64x32(INT64_MIN, 1, 0U) == -INT64_MAX);         /* |INT64_MIN| saturates */
-    CHECK(fx_mul64x32(-3, 1, 1U) == -2);                         /* ties away from zero */
+    CHECK(fx_mul64x32(INT64_MIN, INT32_MIN, 0U) == INT64_MAX); /* 2^94: saturates */
+    CHECK(fx_mul64x32(INT64_MIN, 1, 0U) == -INT64_MAX);        /* |INT64_MIN| saturates */
+    CHECK(fx_mul64x32(-3, 1, 1U) == -2);                       /* ties away from zero */
     CHECK(fx_mul64x32(3, 1, 1U) == 2);
     CHECK(fx_mul64x32(1, 1, 63U) == 0);
 }
 
 static void test_rsr_and_sat(void)
 {
-    CHECK(fx_rsr64(3, 1U) == 2);      /* 1.5 -> 2 */
-    CHECK(fx_rsr64(-3, 1U) == -1);    /* -1.5 -> -1 (ties up) */
-    CHECK(fx_rsr64(-5, 2U) == -1);    /* -1.25 -> -1 */
+    CHECK(fx_rsr64(3, 1U) == 2);   /* 1.5 -> 2 */
+    CHECK(fx_rsr64(-3, 1U) == -1); /* -1.5 -> -1 (ties up) */
+    CHECK(fx_rsr64(-5, 2U) == -1); /* -1.25 -> -1 */
     CHECK(fx_rsr64(((int64_t)1 << 62) - 1, 62U) == 1);
     CHECK(fx_rsr64(-((int64_t)1 << 62) + 1, 62U) == -1);
     CHECK(fx_sat32((int64_t)INT32_MAX + 1) == INT32_MAX);
@@ -183,7 +183,8 @@ static void test_sqrt(void)
         const uint64_t r = fx_sqrt_round(n);
         const uint64_t r2 = fx_sqrt_round_seeded(n, &seed);
         /* round(sqrt n) = r  <=>  (2r - 1)^2 <= 4n < (2r + 1)^2 (ties cannot occur) */
-        const int ok = (r == r2) && ((r == 0U) ? (n == 0U) : ((2U * r - 1U) * (2U * r - 1U) <= 4U * n))
+        const int ok = (r == r2)
+                       && ((r == 0U) ? (n == 0U) : ((2U * r - 1U) * (2U * r - 1U) <= 4U * n))
                        && (4U * n < (2U * r + 1U) * (2U * r + 1U));
         if (!ok)
         {
@@ -232,15 +233,15 @@ static void test_cos2(void)
     printf("  fx_cos2_q30: max error %.3f LSB of Q30 on [0, 1.5]\n", worst);
     CHECK(worst <= 7.0);
     CHECK(fx_cos2_q30(0) == FX_ONE_Q30);
-    CHECK(fx_cos2_q30(-5) == FX_ONE_Q30);                             /* clamped to 0 */
-    CHECK(fx_cos2_q30(INT32_MAX) == fx_cos2_q30(805306368));          /* clamped to 1.5 */
+    CHECK(fx_cos2_q30(-5) == FX_ONE_Q30);                    /* clamped to 0 */
+    CHECK(fx_cos2_q30(INT32_MAX) == fx_cos2_q30(805306368)); /* clamped to 1.5 */
 }
 
 static void test_tanh(void)
 {
     double worst = 0.0;
     int32_t x;
-    for (x = 0; x < 2113929216; x += 4099)  /* [0, 15.75) in Q27 */
+    for (x = 0; x < 2113929216; x += 4099) /* [0, 15.75) in Q27 */
     {
         const double e = fabs((double)fx_tanh_q30(x) - ldexp(tanh(ldexp((double)x, -27)), 30));
         if (e > worst)
@@ -294,8 +295,9 @@ static ecu_in_t nominal_input(uint32_t tick)
 
 static int out_in_range(const ecu_out_t *o, const aseha_config_t *cfg)
 {
-    return (o->u_nA >= -cfg->ctl.u_max_nA) && (o->u_nA <= cfg->ctl.u_max_nA) && (o->k >= cfg->ctl.k_min)
-           && (o->w >= cfg->obs.w_min) && (o->w <= cfg->obs.w_max) && (o->mode <= ECU_MODE_FAULT);
+    return (o->u_nA >= -cfg->ctl.u_max_nA) && (o->u_nA <= cfg->ctl.u_max_nA)
+           && (o->k >= cfg->ctl.k_min) && (o->w >= cfg->obs.w_min) && (o->w <= cfg->obs.w_max)
+           && (o->mode <= ECU_MODE_FAULT);
 }
 
 /* Two ECUs in the same state, stepped with inputs a and b: identical outputs? */
@@ -312,7 +314,8 @@ static int same_step(const ecu_in_t *a, const ecu_in_t *b, ecu_out_t *oa)
     ecu_step(&e1, a, oa);
     ecu_step(&e2, b, &ob);
     return (oa->u_nA == ob.u_nA) && (oa->k == ob.k) && (oa->xi1 == ob.xi1) && (oa->z[0] == ob.z[0])
-           && (oa->w == ob.w) && (oa->P_L == ob.P_L) && (memcmp(&e1.obs.z, &e2.obs.z, sizeof e1.obs.z) == 0);
+           && (oa->w == ob.w) && (oa->P_L == ob.P_L)
+           && (memcmp(&e1.obs.z, &e2.obs.z, sizeof e1.obs.z) == 0);
 }
 
 static void test_out_of_range_saturates_and_flags(void)
@@ -397,12 +400,14 @@ static void test_extreme_valid_inputs(void)
                         in.x_L_nm = xs[ix];
                         in.p_p_pa = ps[ip];
                         in.p_r_pa = ps[ir];
-                        in.x_d = (k % 2U) ? INT32_MAX : INT32_MIN;  /* +-1 m reference */
+                        in.x_d = (k % 2U) ? INT32_MAX : INT32_MIN; /* +-1 m reference */
                         in.v_d = (k % 3U) ? INT32_MAX : INT32_MIN;
                         ecu_step(&e, &in, &o);
-                        ok = ok && out_in_range(&o, cfg)
-                             && ((o.flags & (ASEHA_F_XL_RANGE | ASEHA_F_PP_RANGE | ASEHA_F_PR_RANGE)) == 0U)
-                             && (o.mode == ECU_MODE_RUN);
+                        ok =
+                            ok && out_in_range(&o, cfg)
+                            && ((o.flags & (ASEHA_F_XL_RANGE | ASEHA_F_PP_RANGE | ASEHA_F_PR_RANGE))
+                                == 0U)
+                            && (o.mode == ECU_MODE_RUN);
                         u_sat_seen = u_sat_seen || ((o.flags & ASEHA_F_U_SAT) != 0U);
                     }
                 }
@@ -424,7 +429,7 @@ static void test_gamma_zero_and_barrier(void)
     ecu_reset(&e, z0);
     in.p_p_pa = aseha_config_default.model.P_s;
     in.p_r_pa = 0;
-    in.x_d = -ecu_x_nm_to_q31(57000000);  /* xi1 = 5.7 cm, k(0) = 5.8 cm: theta = 1.517 */
+    in.x_d = -ecu_x_nm_to_q31(57000000); /* xi1 = 5.7 cm, k(0) = 5.8 cm: theta = 1.517 */
     in.x_L_nm = 0;
     ecu_step(&e, &in, &o);
     CHECK((o.flags & ASEHA_F_BARRIER) != 0U);
@@ -466,8 +471,8 @@ static void test_tick_gap(void)
             ecu_in_t in2 = nominal_input(k);
             ecu_step(&f, &in2, &p);
         }
-        printf("  exp(-lambda_c t) at tick 1010: per-tick %ld, recomputed %ld (Q30)\n", (long)f.ctl.E,
-               (long)e.ctl.E);
+        printf("  exp(-lambda_c t) at tick 1010: per-tick %ld, recomputed %ld (Q30)\n",
+               (long)f.ctl.E, (long)e.ctl.E);
         /* the recomputation takes its argument in Q16: relative error <= 2^-17 (+ 0.51 LSB) */
         CHECK(fabs((double)(f.ctl.E - e.ctl.E)) <= ldexp((double)f.ctl.E, -17) + 2.0);
     }

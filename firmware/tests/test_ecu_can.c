@@ -21,9 +21,12 @@ static int g_failed = 0;
 
 static void check(int ok, const char *what, int line, long long got, long long want)
 {
-    if (ok != 0) {
+    if (ok != 0)
+    {
         g_passed++;
-    } else {
+    }
+    else
+    {
         g_failed++;
         printf("FAIL line %d: %s: got %lld, want %lld\n", line, what, got, want);
     }
@@ -36,7 +39,7 @@ static void check_eq(long long got, long long want, const char *what, int line)
 
 /* Each argument is evaluated exactly once (several have side effects). */
 #define CHECK_EQ(got, want) check_eq((long long)(got), (long long)(want), #got, __LINE__)
-#define CHECK(cond) check((cond) ? 1 : 0, #cond, __LINE__, 0, 1)
+#define CHECK(cond)         check((cond) ? 1 : 0, #cond, __LINE__, 0, 1)
 
 static const e2e_p02_config_t PS_E2E = ASEHA_PLANT_SENSORS_E2E_P02_CONFIG;
 static const e2e_p02_config_t VC_E2E = ASEHA_VALVE_COMMAND_E2E_P02_CONFIG;
@@ -57,8 +60,8 @@ static void ps_frame(uint8_t out[8], int32_t x_l, uint16_t p_p, uint16_t p_r, ui
     e2e_p02_protect_counter(&PS_E2E, counter, out);
 }
 
-static ecu_can_rx_status_t rx_ps(ecu_can_t *ecu, int32_t x_l, uint16_t p_p, uint16_t p_r, uint8_t counter,
-                                 uint32_t now)
+static ecu_can_rx_status_t rx_ps(ecu_can_t *ecu, int32_t x_l, uint16_t p_p, uint16_t p_r,
+                                 uint8_t counter, uint32_t now)
 {
     uint8_t f[8];
     ps_frame(f, x_l, p_p, p_r, counter);
@@ -67,14 +70,15 @@ static ecu_can_rx_status_t rx_ps(ecu_can_t *ecu, int32_t x_l, uint16_t p_p, uint
 
 static int mailbox_equal(const ecu_can_mailbox_t *a, const ecu_can_mailbox_t *b)
 {
-    return (a->x_l_raw == b->x_l_raw) && (a->p_p_raw == b->p_p_raw) && (a->p_r_raw == b->p_r_raw) &&
-           (a->rx_time_us == b->rx_time_us) && (a->seq == b->seq) && (a->counter == b->counter) &&
-           (a->lost == b->lost) && (a->valid == b->valid);
+    return (a->x_l_raw == b->x_l_raw) && (a->p_p_raw == b->p_p_raw) && (a->p_r_raw == b->p_r_raw)
+           && (a->rx_time_us == b->rx_time_us) && (a->seq == b->seq) && (a->counter == b->counter)
+           && (a->lost == b->lost) && (a->valid == b->valid);
 }
 
 static uint32_t total_rejections(const ecu_can_counters_t *c)
 {
-    return (uint32_t)c->unknown_id + c->wrong_dlc + c->crc_error + c->repeated + c->wrong_sequence + c->range;
+    return (uint32_t)c->unknown_id + c->wrong_dlc + c->crc_error + c->repeated + c->wrong_sequence
+           + c->range;
 }
 
 /* A fresh ECU with the default configuration that has accepted one sample (counter c0, t=1000). */
@@ -127,7 +131,7 @@ static void test_init_and_config(void)
     CHECK_EQ(s.age_us, UINT32_MAX);
     CHECK_EQ(s.counter, 0);
     CHECK_EQ(s.seq, 0);
-    ecu_can_sensors(NULL, 5u, &s);  /* no crash */
+    ecu_can_sensors(NULL, 5u, &s);   /* no crash */
     ecu_can_sensors(&ecu, 5u, NULL); /* no crash */
     ecu_can_reset(NULL);
     ecu_can_note_release(NULL, 0u);
@@ -170,7 +174,8 @@ static void test_valid_sequence_with_wrap(void)
     uint8_t counter = 13u; /* any first counter is INITIAL; 13 reaches the wrap soon */
 
     (void)ecu_can_init(&ecu, NULL);
-    for (i = 0u; i < 40u; i++) {
+    for (i = 0u; i < 40u; i++)
+    {
         const int32_t x = (int32_t)(i * 12345u) - 250000;
         const uint16_t pp = (uint16_t)(1000u + i * 1500u);
         const uint16_t pr = (uint16_t)(65534u - i * 1000u);
@@ -232,7 +237,8 @@ static void test_crc_error(void)
     started(&ecu, 5u);
     before = ecu.mailbox;
     ps_frame(good, 4321, 100u, 200u, 6u);
-    for (bit = 0u; bit < 64u; bit++) { /* CRC-8 detects every single-bit error */
+    for (bit = 0u; bit < 64u; bit++)
+    { /* CRC-8 detects every single-bit error */
         memcpy(bad, good, sizeof bad);
         bad[bit / 8u] = (uint8_t)(bad[bit / 8u] ^ (1u << (bit % 8u)));
         CHECK_EQ(ecu_can_rx(&ecu, PS_ID, 8u, bad, 2000u + bit), ECU_CAN_CRC_ERROR);
@@ -274,7 +280,8 @@ static void test_wrong_sequence(void)
     ecu_can_mailbox_t before;
     uint8_t delta;
 
-    for (delta = 4u; delta <= 15u; delta++) {
+    for (delta = 4u; delta <= 15u; delta++)
+    {
         const uint8_t c0 = 11u;
         const uint8_t c1 = (uint8_t)((c0 + delta) & 0x0Fu);
         started(&ecu, c0);
@@ -299,8 +306,10 @@ static void test_wrong_dlc(void)
     started(&ecu, 2u);
     before = ecu.mailbox;
     ps_frame(f, 55, 66u, 77u, 3u); /* a valid frame, but announced with the wrong length */
-    for (dlc = 0u; dlc <= 15u; dlc++) {
-        if (dlc != 8u) {
+    for (dlc = 0u; dlc <= 15u; dlc++)
+    {
+        if (dlc != 8u)
+        {
             CHECK_EQ(ecu_can_rx(&ecu, PS_ID, dlc, f, 2000u), ECU_CAN_WRONG_DLC);
         }
     }
@@ -316,9 +325,16 @@ static void test_wrong_dlc(void)
 
 static void test_unknown_id(void)
 {
-    static const uint32_t ids[] = { ASEHA_VALVE_COMMAND_FRAME_ID, ASEHA_ECU_STATUS1_FRAME_ID,
-                                    ASEHA_ECU_STATUS2_FRAME_ID, 0x111u, 0x10Fu, 0x000u, 0x7FFu,
-                                    0x80000110u, 0x00010110u, 0xFFFFFFFFu };
+    static const uint32_t ids[] = {ASEHA_VALVE_COMMAND_FRAME_ID,
+                                   ASEHA_ECU_STATUS1_FRAME_ID,
+                                   ASEHA_ECU_STATUS2_FRAME_ID,
+                                   0x111u,
+                                   0x10Fu,
+                                   0x000u,
+                                   0x7FFu,
+                                   0x80000110u,
+                                   0x00010110u,
+                                   0xFFFFFFFFu};
     ecu_can_t ecu;
     ecu_can_mailbox_t before;
     uint8_t f[8];
@@ -327,7 +343,8 @@ static void test_unknown_id(void)
     started(&ecu, 0u);
     before = ecu.mailbox;
     ps_frame(f, 1, 2u, 3u, 1u); /* even a valid PlantSensors payload */
-    for (i = 0u; i < sizeof ids / sizeof ids[0]; i++) {
+    for (i = 0u; i < sizeof ids / sizeof ids[0]; i++)
+    {
         CHECK_EQ(ecu_can_rx(&ecu, ids[i], 8u, f, 2000u), ECU_CAN_UNKNOWN_ID);
         CHECK_EQ(ecu_can_rx(&ecu, ids[i], 3u, NULL, 2000u), ECU_CAN_UNKNOWN_ID); /* id before DLC */
     }
@@ -340,7 +357,7 @@ static void test_unknown_id(void)
 
 static void test_range(void)
 {
-    static const int32_t bad_x[] = { 500001, -500001, 524287, -524288 };
+    static const int32_t bad_x[] = {500001, -500001, 524287, -524288};
     ecu_can_t ecu;
     ecu_can_config_t cfg;
     ecu_can_mailbox_t before;
@@ -349,7 +366,8 @@ static void test_range(void)
 
     started(&ecu, c);
     before = ecu.mailbox;
-    for (i = 0u; i < sizeof bad_x / sizeof bad_x[0]; i++) {
+    for (i = 0u; i < sizeof bad_x / sizeof bad_x[0]; i++)
+    {
         c = (uint8_t)((c + 1u) & 0x0Fu);
         CHECK_EQ(rx_ps(&ecu, bad_x[i], 7000u, 3000u, c, 2000u), ECU_CAN_RANGE);
     }
@@ -401,7 +419,8 @@ static void test_counters_saturate(void)
     started(&ecu, 1u);
     ps_frame(f, 1, 2u, 3u, 2u);
     f[7] = (uint8_t)(f[7] ^ 0x01u);
-    for (i = 0u; i < 70000u; i++) {
+    for (i = 0u; i < 70000u; i++)
+    {
         (void)ecu_can_rx(&ecu, PS_ID, 8u, f, i);
         (void)ecu_can_rx(&ecu, PS_ID, 7u, f, i);
         (void)ecu_can_rx(&ecu, 0x123u, 8u, f, i);
@@ -442,8 +461,8 @@ static void test_staleness(void)
     ecu_can_sensors(&ecu, 4001u, &s);
     CHECK_EQ(s.age_us, 3001);
     CHECK_EQ(s.stale, 1);
-    CHECK_EQ(s.valid, 1);     /* the values are still there ... */
-    CHECK_EQ(s.x_l_raw, 5);   /* ... and unchanged */
+    CHECK_EQ(s.valid, 1);   /* the values are still there ... */
+    CHECK_EQ(s.x_l_raw, 5); /* ... and unchanged */
     ecu_can_note_release(&ecu, 4001u);
     ecu_can_note_release(&ecu, 5000u);
     ecu_can_note_release(&ecu, 6000u);
@@ -505,7 +524,8 @@ static void test_staleness(void)
         uint32_t k;
         uint8_t out[8];
         struct aseha_ecu_status2_t st;
-        for (k = 1u; k <= 20u; k++) {
+        for (k = 1u; k <= 20u; k++)
+        {
             ecu_can_note_release(&ecu, 3000u + 1000u * k);
         }
         CHECK_EQ(ecu.cnt.stale, 20);
@@ -560,7 +580,8 @@ static void test_tx_valve_command(void)
     CHECK_EQ(tx_check(&VC_E2E, &rx, out), E2E_P02_OK);
 
     /* extremes of u, mode saturation, alive counter wrap, every frame OK for the receiver */
-    for (i = 0u; i < 40u; i++) {
+    for (i = 0u; i < 40u; i++)
+    {
         const int32_t u = ((i % 2u) == 0u) ? INT32_MIN : INT32_MAX;
         const uint8_t mode = (uint8_t)(i * 37u);
         CHECK_EQ(ecu_can_pack_valve_command(&ecu, u, mode, out), 8);
@@ -579,12 +600,22 @@ static void test_tx_valve_command(void)
 
 static void test_tx_status1(void)
 {
-    static const int32_t xi[][2] = { { 0, 0 }, { -1, -1 }, { 8388607, 8388607 }, { 8388608, 8388607 },
-                                     { INT32_MAX, 8388607 }, { -8388608, -8388608 },
-                                     { -8388609, -8388608 }, { INT32_MIN, -8388608 } };
-    static const int32_t z4[][2] = { { 0, 0 }, { 524287, 524287 }, { 524288, 524287 },
-                                     { INT32_MAX, 524287 }, { -524288, -524288 },
-                                     { -524289, -524288 }, { INT32_MIN, -524288 }, { -3, -3 } };
+    static const int32_t xi[][2] = {{0, 0},
+                                    {-1, -1},
+                                    {8388607, 8388607},
+                                    {8388608, 8388607},
+                                    {INT32_MAX, 8388607},
+                                    {-8388608, -8388608},
+                                    {-8388609, -8388608},
+                                    {INT32_MIN, -8388608}};
+    static const int32_t z4[][2] = {{0, 0},
+                                    {524287, 524287},
+                                    {524288, 524287},
+                                    {INT32_MAX, 524287},
+                                    {-524288, -524288},
+                                    {-524289, -524288},
+                                    {INT32_MIN, -524288},
+                                    {-3, -3}};
     ecu_can_t ecu;
     uint8_t out[8];
     struct aseha_ecu_status1_t s1;
@@ -593,7 +624,8 @@ static void test_tx_status1(void)
 
     (void)ecu_can_init(&ecu, NULL);
     e2e_p02_rx_init(&rx);
-    for (i = 0u; i < 8u; i++) {
+    for (i = 0u; i < 8u; i++)
+    {
         const uint8_t mode = (uint8_t)(i + 250u * (i % 2u)); /* 0, 251, 2, 253, ... */
         CHECK_EQ(ecu_can_pack_status1(&ecu, mode, xi[i][0], z4[i][0], out), 8);
         CHECK_EQ(aseha_ecu_status1_unpack(&s1, out, 8u), 0);
@@ -601,8 +633,8 @@ static void test_tx_status1(void)
         CHECK_EQ(s1.z4, z4[i][1]);
         CHECK_EQ(s1.mode, (mode > 3u) ? 3u : mode);
         CHECK_EQ(s1.counter, i + 1u);
-        CHECK_EQ(out[1] & 0xC0u, 0);  /* bits 14..15 zero */
-        CHECK_EQ(out[7] & 0xF0u, 0);  /* bits 60..63 zero */
+        CHECK_EQ(out[1] & 0xC0u, 0); /* bits 14..15 zero */
+        CHECK_EQ(out[7] & 0xF0u, 0); /* bits 60..63 zero */
         CHECK_EQ(tx_check(&S1_E2E, &rx, out), (i == 0u) ? E2E_P02_INITIAL : E2E_P02_OK);
         CHECK(tx_check(&VC_E2E, &rx, out) == E2E_P02_ERROR); /* not a ValveCommand */
     }
@@ -626,7 +658,8 @@ static void test_tx_status2(void)
     CHECK_EQ(s2.w_opt, 4095);
     CHECK_EQ(s2.k, 1048575);
     CHECK_EQ(s2.counter, 1);
-    CHECK_EQ(s2.rx_crc_errors + s2.rx_counter_errors + s2.rx_dlc_errors + s2.rx_stale + s2.rx_range, 0);
+    CHECK_EQ(s2.rx_crc_errors + s2.rx_counter_errors + s2.rx_dlc_errors + s2.rx_stale + s2.rx_range,
+             0);
     CHECK_EQ(tx_check(&S2_E2E, &rx, out), E2E_P02_INITIAL);
     CHECK_EQ(ecu_can_pack_status2(&ecu, 4096, 1048576, out), 8);
     CHECK_EQ(aseha_ecu_status2_unpack(&s2, out, 8u), 0);
@@ -653,13 +686,16 @@ static void test_tx_status2(void)
     (void)rx_ps(&ecu, 1, 2u, 3u, 5u, 1000u);
     (void)rx_ps(&ecu, 1, 2u, 3u, 10u, 1000u);
     (void)rx_ps(&ecu, 1, 2u, 3u, 15u, 1000u);
-    for (i = 0u; i < 4u; i++) {
+    for (i = 0u; i < 4u; i++)
+    {
         (void)ecu_can_rx(&ecu, PS_ID, (uint8_t)i, f, 1000u);
     }
-    for (i = 0u; i < 6u; i++) {
+    for (i = 0u; i < 6u; i++)
+    {
         (void)rx_ps(&ecu, 510000, 2u, 3u, (uint8_t)i, 1000u); /* 15 -> 0 .. 5: in sequence */
     }
-    for (i = 0u; i < 7u; i++) {
+    for (i = 0u; i < 7u; i++)
+    {
         ecu_can_note_release(&ecu, 5000u + i);
     }
     (void)ecu_can_rx(&ecu, 0x7FFu, 8u, f, 1000u); /* not exported */
@@ -705,7 +741,8 @@ static void test_tx_counters_independent_and_reset(void)
     ecu_can_default_config(&cfg);
     cfg.stale_timeout_us = 2000u;
     (void)ecu_can_init(&ecu, &cfg);
-    for (i = 0u; i < 5u; i++) {
+    for (i = 0u; i < 5u; i++)
+    {
         (void)ecu_can_pack_valve_command(&ecu, 0, 0u, out);
     }
     CHECK_EQ(out[1] & 0x0Fu, 5);

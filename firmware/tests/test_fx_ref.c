@@ -32,8 +32,9 @@ static void check(int ok, const char *what, int line, long long got, long long w
     }
 }
 
-#define CHECK_EQ(got, want) \
-    check((long long)(got) == (long long)(want), #got, __LINE__, (long long)(got), (long long)(want))
+#define CHECK_EQ(got, want)                                                        \
+    check((long long)(got) == (long long)(want), #got, __LINE__, (long long)(got), \
+          (long long)(want))
 
 /* Error of a fixed-point result against a double reference, in LSB of 2^-frac. */
 static double err_lsb(int32_t got, double ref, int frac)
@@ -41,7 +42,7 @@ static double err_lsb(int32_t got, double ref, int frac)
     return fabs((double)got - ldexp(ref, frac));
 }
 
-#define CHECK_ERR(got, ref, frac, bound) \
+#define CHECK_ERR(got, ref, frac, bound)                                                       \
     check(err_lsb((got), (ref), (frac)) <= (bound), #got " error", __LINE__, (long long)(got), \
           (long long)llround(ldexp((ref), (frac))))
 
@@ -70,22 +71,22 @@ static void test_saturation(void)
 
 static void test_shift_round(void)
 {
-    CHECK_EQ(fxr_shift_round(3, 1), 2);      /* 1.5 -> 2 */
-    CHECK_EQ(fxr_shift_round(-3, 1), -2);    /* ties away from zero */
+    CHECK_EQ(fxr_shift_round(3, 1), 2);   /* 1.5 -> 2 */
+    CHECK_EQ(fxr_shift_round(-3, 1), -2); /* ties away from zero */
     CHECK_EQ(fxr_shift_round(1, 1), 1);
     CHECK_EQ(fxr_shift_round(-1, 1), -1);
-    CHECK_EQ(fxr_shift_round(5, 2), 1);      /* 1.25 -> 1 */
+    CHECK_EQ(fxr_shift_round(5, 2), 1); /* 1.25 -> 1 */
     CHECK_EQ(fxr_shift_round(-5, 2), -1);
-    CHECK_EQ(fxr_shift_round(INT64_MIN, 64), -1);  /* -0.5 -> -1 */
-    CHECK_EQ(fxr_shift_round(INT64_MAX, 64), 0);   /* (2^63 - 1) / 2^64 < 0.5 */
+    CHECK_EQ(fxr_shift_round(INT64_MIN, 64), -1); /* -0.5 -> -1 */
+    CHECK_EQ(fxr_shift_round(INT64_MAX, 64), 0);  /* (2^63 - 1) / 2^64 < 0.5 */
     CHECK_EQ(fxr_shift_round(INT64_MIN, 65), 0);
     CHECK_EQ(fxr_shift_round(INT64_MIN, INT_MAX), 0);
     CHECK_EQ(fxr_shift_round(INT64_MIN, 32), INT32_MIN);
     CHECK_EQ(fxr_shift_round(INT64_MAX, 32), INT32_MAX);
     CHECK_EQ(fxr_shift_round(INT64_MIN, 0), INT32_MIN);
     CHECK_EQ(fxr_shift_round(1, -30), 1 << 30);
-    CHECK_EQ(fxr_shift_round(1, -31), INT32_MAX);   /* 2^31 saturates */
-    CHECK_EQ(fxr_shift_round(-1, -31), INT32_MIN);  /* -2^31 is exact */
+    CHECK_EQ(fxr_shift_round(1, -31), INT32_MAX);  /* 2^31 saturates */
+    CHECK_EQ(fxr_shift_round(-1, -31), INT32_MIN); /* -2^31 is exact */
     CHECK_EQ(fxr_shift_round(-1, -32), INT32_MIN);
     CHECK_EQ(fxr_shift_round(0, INT_MIN), 0);
     CHECK_EQ(fxr_shift_round(-1, INT_MIN), INT32_MIN);
@@ -95,23 +96,23 @@ static void test_shift_round(void)
 
 static void test_mul(void)
 {
-    CHECK_EQ(fxr_mul_q31(INT32_MIN, INT32_MIN), INT32_MAX);          /* (-1)(-1) = +1 */
+    CHECK_EQ(fxr_mul_q31(INT32_MIN, INT32_MIN), INT32_MAX); /* (-1)(-1) = +1 */
     CHECK_EQ(fxr_mul_q31(INT32_MIN, INT32_MAX), -INT32_MAX);
-    CHECK_EQ(fxr_mul_q31(1 << 30, 1 << 30), 1 << 29);                /* 0.5 * 0.5 */
+    CHECK_EQ(fxr_mul_q31(1 << 30, 1 << 30), 1 << 29); /* 0.5 * 0.5 */
     CHECK_EQ(fxr_mul_q31(-(1 << 30), 1 << 30), -(1 << 29));
-    CHECK_EQ(fxr_mul_q31(1, 1), 0);                                  /* 2^-31 -> 0 */
+    CHECK_EQ(fxr_mul_q31(1, 1), 0); /* 2^-31 -> 0 */
     CHECK_EQ(fxr_mul_q30(FXR_Q30_ONE, FXR_Q30_ONE), FXR_Q30_ONE);
-    CHECK_EQ(fxr_mul_q30(INT32_MIN, INT32_MIN), INT32_MAX);          /* 4.0 saturates */
+    CHECK_EQ(fxr_mul_q30(INT32_MIN, INT32_MIN), INT32_MAX); /* 4.0 saturates */
     CHECK_EQ(fxr_mul_q30(INT32_MIN, FXR_Q30_ONE), INT32_MIN);
-    CHECK_EQ(fxr_mul_q16(3 << 16, -(5 << 15)), -(15 << 15));         /* 3 * -2.5 */
+    CHECK_EQ(fxr_mul_q16(3 << 16, -(5 << 15)), -(15 << 15)); /* 3 * -2.5 */
     CHECK_EQ(fxr_mul_q16(INT32_MAX, INT32_MAX), INT32_MAX);
     CHECK_EQ(fxr_mul_q16(INT32_MAX, INT32_MIN), INT32_MIN);
-    CHECK_EQ(fxr_mul_q15(3, 16384), 2);                              /* 1.5 -> 2 */
+    CHECK_EQ(fxr_mul_q15(3, 16384), 2); /* 1.5 -> 2 */
     CHECK_EQ(fxr_mul_q15(-3, 16384), -2);
     CHECK_EQ(fxr_mul_q(INT32_MIN, INT32_MIN, 62), 1);
     CHECK_EQ(fxr_mul_q(INT32_MIN, INT32_MIN, 0), INT32_MAX);
     CHECK_EQ(fxr_mul_q(INT32_MIN, INT32_MAX, 0), INT32_MIN);
-    CHECK_EQ(fxr_mul_q(-1, 1, 1), -1);                               /* -0.5 -> -1 */
+    CHECK_EQ(fxr_mul_q(-1, 1, 1), -1); /* -0.5 -> -1 */
     CHECK_EQ(fxr_mul_q(7, 9, -2), 252);
     CHECK_EQ(fxr_mul_q(0, INT32_MIN, INT_MIN), 0);
 }
@@ -122,27 +123,27 @@ static void test_div(void)
     CHECK_EQ(fxr_div_q(-1, 0, 30), -INT32_MAX);
     CHECK_EQ(fxr_div_q(INT32_MIN, 0, 0), -INT32_MAX);
     CHECK_EQ(fxr_div_q(0, 0, 0), 0);
-    CHECK_EQ(fxr_div_q(INT32_MIN, -1, 0), INT32_MAX);                /* 2^31 saturates */
+    CHECK_EQ(fxr_div_q(INT32_MIN, -1, 0), INT32_MAX); /* 2^31 saturates */
     CHECK_EQ(fxr_div_q(INT32_MIN, 1, 0), INT32_MIN);
     CHECK_EQ(fxr_div_q(INT32_MIN, INT32_MIN, 30), FXR_Q30_ONE);
-    CHECK_EQ(fxr_div_q(INT32_MAX, INT32_MIN, 31), -INT32_MAX);       /* -(1 - 2^-31) */
+    CHECK_EQ(fxr_div_q(INT32_MAX, INT32_MIN, 31), -INT32_MAX); /* -(1 - 2^-31) */
     CHECK_EQ(fxr_div_q(1, 3, 30), 357913941);
     CHECK_EQ(fxr_div_q(-1, 3, 30), -357913941);
     CHECK_EQ(fxr_div_q(1, -3, 30), -357913941);
     CHECK_EQ(fxr_div_q(-1, -3, 30), 357913941);
-    CHECK_EQ(fxr_div_q(7, 2, 0), 4);                                 /* 3.5 -> 4 */
+    CHECK_EQ(fxr_div_q(7, 2, 0), 4); /* 3.5 -> 4 */
     CHECK_EQ(fxr_div_q(-7, 2, 0), -4);
-    CHECK_EQ(fxr_div_q(5, 4, 0), 1);                                 /* 1.25 -> 1 */
-    CHECK_EQ(fxr_div_q(3, 2, -1), 1);                                /* 0.75 -> 1 */
-    CHECK_EQ(fxr_div_q(1, 1, -1), 1);                                /* 0.5 -> 1 */
-    CHECK_EQ(fxr_div_q(1, 1, -2), 0);                                /* 0.25 -> 0 */
-    CHECK_EQ(fxr_div_q(INT32_MIN, 1, -32), -1);                      /* -0.5 -> -1 */
+    CHECK_EQ(fxr_div_q(5, 4, 0), 1);            /* 1.25 -> 1 */
+    CHECK_EQ(fxr_div_q(3, 2, -1), 1);           /* 0.75 -> 1 */
+    CHECK_EQ(fxr_div_q(1, 1, -1), 1);           /* 0.5 -> 1 */
+    CHECK_EQ(fxr_div_q(1, 1, -2), 0);           /* 0.25 -> 0 */
+    CHECK_EQ(fxr_div_q(INT32_MIN, 1, -32), -1); /* -0.5 -> -1 */
     CHECK_EQ(fxr_div_q(INT32_MIN, 1, -33), 0);
     CHECK_EQ(fxr_div_q(INT32_MIN, 1, INT_MIN), 0);
-    CHECK_EQ(fxr_div_q(1, INT32_MAX, 62), INT32_MAX);                /* 2^62/(2^31-1) */
-    CHECK_EQ(fxr_div_q(1, INT32_MIN, 61), -(1 << 30));               /* 2^61 / -2^31 */
-    CHECK_EQ(fxr_div_q(1, INT32_MIN, 62), INT32_MIN);                /* -2^31 exact */
-    CHECK_EQ(fxr_div_q(1, INT32_MIN, 63), INT32_MIN);                /* saturates */
+    CHECK_EQ(fxr_div_q(1, INT32_MAX, 62), INT32_MAX);  /* 2^62/(2^31-1) */
+    CHECK_EQ(fxr_div_q(1, INT32_MIN, 61), -(1 << 30)); /* 2^61 / -2^31 */
+    CHECK_EQ(fxr_div_q(1, INT32_MIN, 62), INT32_MIN);  /* -2^31 exact */
+    CHECK_EQ(fxr_div_q(1, INT32_MIN, 63), INT32_MIN);  /* saturates */
     CHECK_EQ(fxr_div_q(-1, 1, INT_MAX), INT32_MIN);
     CHECK_EQ(fxr_div_q(0, 5, INT_MAX), 0);
     CHECK_EQ(fxr_recip_q(0, 16, 16), INT32_MAX);
@@ -152,8 +153,8 @@ static void test_div(void)
     CHECK_EQ(fxr_recip_q(-1, 0, 0), -1);
     CHECK_EQ(fxr_recip_q(1, 0, 31), INT32_MAX);
     CHECK_EQ(fxr_recip_q(-1, 0, 31), INT32_MIN);
-    CHECK_EQ(fxr_recip_q(2, -1, 0), 0);                              /* 2 in Q-1 is 4: 0.25 */
-    CHECK_EQ(fxr_recip_q(1, -1, 0), 1);                              /* 1/2: tie -> 1 */
+    CHECK_EQ(fxr_recip_q(2, -1, 0), 0); /* 2 in Q-1 is 4: 0.25 */
+    CHECK_EQ(fxr_recip_q(1, -1, 0), 1); /* 1/2: tie -> 1 */
     CHECK_EQ(fxr_recip_q(INT32_MIN, 0, 0), 0);
     CHECK_EQ(fxr_recip_q(5, INT_MAX, INT_MAX), INT32_MAX);
     CHECK_EQ(fxr_recip_q(5, INT_MIN, INT_MIN), 0);
@@ -169,7 +170,7 @@ static void test_sqrt(void)
     CHECK_EQ(fxr_isqrt64(3U), 1);
     CHECK_EQ(fxr_isqrt64(4U), 2);
     CHECK_EQ(fxr_isqrt64(UINT64_MAX), UINT32_MAX);
-    CHECK_EQ(fxr_isqrt64(UINT64_C(0xFFFFFFFE00000001)), UINT32_MAX);       /* (2^32-1)^2 */
+    CHECK_EQ(fxr_isqrt64(UINT64_C(0xFFFFFFFE00000001)), UINT32_MAX); /* (2^32-1)^2 */
     CHECK_EQ(fxr_isqrt64(UINT64_C(0xFFFFFFFE00000000)), UINT32_MAX - 1U);
     CHECK_EQ(fxr_isqrt64(UINT64_C(1) << 62), UINT32_C(1) << 31);
     for (x = 0U; x < 200000U; x++)
@@ -184,16 +185,16 @@ static void test_sqrt(void)
     CHECK_EQ(fxr_sqrt_q(1 << 16, 16), 1 << 16);
     CHECK_EQ(fxr_sqrt_q(4 << 16, 16), 2 << 16);
     CHECK_EQ(fxr_sqrt_q(INT32_MIN + 1, 16), 0);
-    CHECK_EQ(fxr_sqrt_q(INT32_MAX, 31), INT32_MAX);                  /* 2147483647.49999 */
-    CHECK_EQ(fxr_sqrt_q(INT32_MAX, 0), 46341);                       /* 46340.95 */
-    CHECK_EQ(fxr_sqrt_q(1, 30), 32768);                              /* sqrt(2^-30) = 2^-15 */
-    CHECK_EQ(fxr_sqrt_q(INT32_MAX, 32), INT32_MAX);                  /* saturates */
-    CHECK_EQ(fxr_sqrt_qq(2, 0, 30), 1518500250);                     /* sqrt(2) in Q30 */
-    CHECK_EQ(fxr_sqrt_qq(2, 0, 31), INT32_MAX);                      /* sqrt(2) >= 1: sat */
-    CHECK_EQ(fxr_sqrt_qq(4, 0, -1), 1);                              /* 2 in Q-1 */
-    CHECK_EQ(fxr_sqrt_qq(2, 0, -1), 1);                              /* 1.41/2 -> 1 */
-    CHECK_EQ(fxr_sqrt_qq(1, 0, -1), 1);                              /* 0.5 tie -> 1 */
-    CHECK_EQ(fxr_sqrt_qq(INT32_MAX, 0, -16), 1);                     /* 46341/65536 -> 1 */
+    CHECK_EQ(fxr_sqrt_q(INT32_MAX, 31), INT32_MAX); /* 2147483647.49999 */
+    CHECK_EQ(fxr_sqrt_q(INT32_MAX, 0), 46341);      /* 46340.95 */
+    CHECK_EQ(fxr_sqrt_q(1, 30), 32768);             /* sqrt(2^-30) = 2^-15 */
+    CHECK_EQ(fxr_sqrt_q(INT32_MAX, 32), INT32_MAX); /* saturates */
+    CHECK_EQ(fxr_sqrt_qq(2, 0, 30), 1518500250);    /* sqrt(2) in Q30 */
+    CHECK_EQ(fxr_sqrt_qq(2, 0, 31), INT32_MAX);     /* sqrt(2) >= 1: sat */
+    CHECK_EQ(fxr_sqrt_qq(4, 0, -1), 1);             /* 2 in Q-1 */
+    CHECK_EQ(fxr_sqrt_qq(2, 0, -1), 1);             /* 1.41/2 -> 1 */
+    CHECK_EQ(fxr_sqrt_qq(1, 0, -1), 1);             /* 0.5 tie -> 1 */
+    CHECK_EQ(fxr_sqrt_qq(INT32_MAX, 0, -16), 1);    /* 46341/65536 -> 1 */
     CHECK_EQ(fxr_sqrt_qq(INT32_MAX, 64, 0), 0);
     CHECK_EQ(fxr_sqrt_qq(INT32_MAX, INT_MIN, INT_MAX), INT32_MAX);
     CHECK_EQ(fxr_sqrt_qq(INT32_MAX, INT_MAX, INT_MIN), 0);
@@ -209,7 +210,7 @@ static void test_exp_tanh(void)
     CHECK_EQ(fxr_exp_neg_q30(0), FXR_Q30_ONE);
     CHECK_EQ(fxr_exp_neg_q30(-1), FXR_Q30_ONE);
     CHECK_EQ(fxr_exp_neg_q30(INT32_MIN), FXR_Q30_ONE);
-    CHECK_EQ(fxr_exp_neg_q30(1 << 16), 395007542);                  /* exp(-1) */
+    CHECK_EQ(fxr_exp_neg_q30(1 << 16), 395007542); /* exp(-1) */
     CHECK_EQ(fxr_exp_neg_q30(22 << 16), 0);
     CHECK_EQ(fxr_exp_neg_q30(INT32_MAX), 0);
     for (x = 0; x < (23 << 16); x += 97)
@@ -222,14 +223,14 @@ static void test_exp_tanh(void)
     check(mono, "exp_neg monotone", __LINE__, 0, 0);
     check(err, "exp_neg sweep error <= 0.51 LSB", __LINE__, 0, 0);
     CHECK_EQ(fxr_tanh_q16(0), 0);
-    CHECK_EQ(fxr_tanh_q16(1 << 16), 817755498);                     /* tanh(1) */
+    CHECK_EQ(fxr_tanh_q16(1 << 16), 817755498); /* tanh(1) */
     CHECK_EQ(fxr_tanh_q16(-(1 << 16)), -817755498);
-    CHECK_EQ(fxr_tanh_q16(1 << 15), 496194519);                     /* tanh(0.5) */
+    CHECK_EQ(fxr_tanh_q16(1 << 15), 496194519); /* tanh(0.5) */
     CHECK_EQ(fxr_tanh_q16(12 << 16), FXR_Q30_ONE);
     CHECK_EQ(fxr_tanh_q16((12 << 16) - 1), FXR_Q30_ONE);
     CHECK_EQ(fxr_tanh_q16(INT32_MAX), FXR_Q30_ONE);
     CHECK_EQ(fxr_tanh_q16(INT32_MIN), -FXR_Q30_ONE);
-    CHECK_EQ(fxr_tanh_q16(1), 16384);                               /* tanh(2^-16) */
+    CHECK_EQ(fxr_tanh_q16(1), 16384); /* tanh(2^-16) */
     prev = INT32_MIN;
     mono = 1;
     err = 1;
@@ -256,15 +257,15 @@ static void test_trig(void)
     int sym = 1;
     int err = 1;
     int pyth = 1;
-    const int32_t half_pi_q29 = 843314857;   /* round(pi/2 * 2^29) */
+    const int32_t half_pi_q29 = 843314857; /* round(pi/2 * 2^29) */
     CHECK_EQ(fxr_cos_q30(0), FXR_Q30_ONE);
     CHECK_EQ(fxr_sin_q30(0), 0);
     CHECK_EQ(fxr_cos2_q30(0), FXR_Q30_ONE);
     CHECK_EQ(fxr_sin_q30(half_pi_q29), FXR_Q30_ONE);
-    CHECK_EQ(fxr_cos_q30(half_pi_q29), -1);                          /* -0.93 LSB */
-    CHECK_EQ(fxr_cos_q30(INT32_MIN), -701844494);                   /* cos(-4) */
-    CHECK_EQ(fxr_cos_q30(INT32_MAX), -701844495);                   /* cos(4 - 2^-29) */
-    CHECK_EQ(fxr_sin_q30(1), 2);                                     /* sin(2^-29) */
+    CHECK_EQ(fxr_cos_q30(half_pi_q29), -1);       /* -0.93 LSB */
+    CHECK_EQ(fxr_cos_q30(INT32_MIN), -701844494); /* cos(-4) */
+    CHECK_EQ(fxr_cos_q30(INT32_MAX), -701844495); /* cos(4 - 2^-29) */
+    CHECK_EQ(fxr_sin_q30(1), 2);                  /* sin(2^-29) */
     CHECK_EQ(fxr_sin_q30(-1), -2);
     fxr_sincos_q30(123456789, &s, &c);
     CHECK_EQ(s, fxr_sin_q30(123456789));
@@ -291,7 +292,7 @@ static void test_trig(void)
     CHECK_EQ(fxr_sec2_q23(0, &v), FXR_OK);
     CHECK_EQ(v, 1 << 23);
     CHECK_EQ(fxr_tan_q23(FXR_THETA_MAX_Q29, &v), FXR_OK);
-    CHECK_EQ(v, 118291284);                                         /* tan(1.5) */
+    CHECK_EQ(v, 118291284); /* tan(1.5) */
     CHECK_EQ(fxr_tan_q23(FXR_THETA_MAX_Q29 + 1, &w), FXR_SATURATED);
     CHECK_EQ(w, v);
     CHECK_EQ(fxr_tan_q23(INT32_MAX, &w), FXR_SATURATED);
@@ -301,7 +302,7 @@ static void test_trig(void)
     CHECK_EQ(fxr_tan_q23(-FXR_THETA_MAX_Q29, &w), FXR_OK);
     CHECK_EQ(w, -v);
     CHECK_EQ(fxr_sec2_q23(FXR_THETA_MAX_Q29, &v), FXR_OK);
-    CHECK_EQ(v, 1676463682);                                        /* sec^2(1.5) */
+    CHECK_EQ(v, 1676463682); /* sec^2(1.5) */
     CHECK_EQ(fxr_sec2_q23(FXR_THETA_MAX_Q29 + 1, &w), FXR_SATURATED);
     CHECK_EQ(w, v);
     CHECK_EQ(fxr_sec2_q23(INT32_MIN, &w), FXR_SATURATED);
