@@ -57,19 +57,60 @@ typedef struct
     uint32_t sqrt_seed[4]; /**< floor(sqrt(dP 2^36)) of the last call: Q18 sqrt(Pa) */
 } aseha_model_t;
 
+/**
+ * @brief  Bind the model to its configuration and reset it.
+ * @param[out] m    instance (caller-owned).
+ * @param[in]  cfg  model configuration (kept by reference; must outlive m).
+ *
+ * <b>Scaling and overflow behaviour:</b> none (no arithmetic).
+ */
 void aseha_model_init(aseha_model_t *m, const aseha_model_cfg_t *cfg);
+
+/**
+ * @brief  Forget the square-root seeds.
+ * @param[in,out] m  instance.
+ *
+ * <b>Scaling and overflow behaviour:</b> none; the results never depend on the seeds.
+ */
 void aseha_model_reset(aseha_model_t *m);
 
-/** All terms, both gamma directions (4 square roots). */
+/**
+ * @brief  All eq. 6 terms, both gamma directions (4 square roots).
+ * @param[in,out] m       instance (square-root seeds updated).
+ * @param[in]     x_q31   x_L, Q31 m, |x| <= 0.1 m (the ECU clamps it).
+ * @param[in]     p_p_pa  P_p, Q0 Pa, in [0, 25 MPa] (clamped by the ECU).
+ * @param[in]     p_r_pa  P_r, Q0 Pa, in [0, 25 MPa].
+ * @param[out]    t       terms in the formats of aseha_terms_t; t->valid = GPOS | GNEG.
+ *
+ * <b>Scaling and overflow behaviour:</b> as the file comment (every term saturates to its
+ * format; divisors guarded at 2^-4 m; pressure drops clamped to [0, 2^25 - 1] Pa).
+ */
 void aseha_model_step(aseha_model_t *m, int32_t x_q31, int32_t p_p_pa, int32_t p_r_pa,
                       aseha_terms_t *t);
 
-/** All terms but the gammas (the ECU computes only the gamma of sign(u): aseha_model_gamma). */
+/**
+ * @brief  All terms but the gammas (the ECU computes only the gamma of sign(u) later).
+ * @param[in]  m       instance (read only).
+ * @param[in]  x_q31   x_L, Q31 m, |x| <= 0.1 m.
+ * @param[in]  p_p_pa  P_p, Q0 Pa, in [0, 25 MPa].
+ * @param[in]  p_r_pa  P_r, Q0 Pa, in [0, 25 MPa].
+ * @param[out] t       x, p_p, p_r, apvp, arvr, alpha_h, beta_h, d_phy; t->valid = 0.
+ *
+ * <b>Scaling and overflow behaviour:</b> as aseha_model_step().
+ */
 void aseha_model_base(const aseha_model_t *m, int32_t x_q31, int32_t p_p_pa, int32_t p_r_pa,
                       aseha_terms_t *t);
 
-/** gamma_u for u >= 0 (positive != 0) or u < 0, from the terms of aseha_model_base();
- *  stored in t and returned (Q38 (m/s^3)/nA). */
+/**
+ * @brief  gamma_u of one direction of u from the terms of aseha_model_base().
+ * @param[in,out] m         instance (the seeds of the two square roots used are updated).
+ * @param[in,out] t         terms of this tick; gamma_pos or gamma_neg and t->valid are set.
+ * @param[in]     positive  non-zero: u >= 0 (P_s - P_p, P_r - P_0), else u < 0.
+ * @return gamma_u in Q38 (m/s^3)/nA (>= 0 over the envelope; <= 4.1e-3).
+ *
+ * <b>Scaling and overflow behaviour:</b> two exactly rounded square roots (Q18 sqrt(Pa)),
+ * products rounded once and the result saturated to int32.
+ */
 int32_t aseha_model_gamma(aseha_model_t *m, aseha_terms_t *t, int positive);
 
 #endif /* ASEHA_MODEL_H */

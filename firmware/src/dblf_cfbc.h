@@ -110,14 +110,38 @@ typedef struct
     uint32_t flags;   /**< ASEHA_F_* */
 } dblf_out_t;
 
+/**
+ * @brief  Bind the controller to its configuration and reset it.
+ * @param[out] c    instance (caller-owned).
+ * @param[in]  cfg  controller configuration (kept by reference; must outlive c).
+ *
+ * <b>Scaling and overflow behaviour:</b> none (no arithmetic).
+ */
 void dblf_cfbc_init(dblf_cfbc_t *c, const aseha_ctl_cfg_t *cfg);
-/** Restarts the command filters and compensators (as the reference's reset()); the time
- *  base is the tick, so E is re-synchronised at the next step. */
+
+/**
+ * @brief  Restart the command filters and compensators (as the reference's reset()).
+ * @param[in,out] c  instance.
+ *
+ * <b>Scaling and overflow behaviour:</b> none.  The time base is the tick, so E =
+ * exp(-lambda_c t) is re-synchronised at the next step.
+ */
 void dblf_cfbc_reset(dblf_cfbc_t *c);
 
 /**
- * One control tick.  est: the observer estimate of this tick; t: model terms of this tick
- * from aseha_model_base() (the gamma of sign(num) is computed here through m).
+ * @brief  One control tick (eqs. 12-27), then the filters and compensators advance.
+ * @param[in,out] c    instance.
+ * @param[in]     in   tick, x_L, x_d (Q31 m), x_d' (Q29 m/s).
+ * @param[in]     est  observer estimate of this tick (pabeso_estimate()).
+ * @param[in,out] m    model instance: the gamma of sign(num) is computed here.
+ * @param[in,out] t    model terms of this tick from aseha_model_base(); its gamma is set.
+ * @param[out]    out  command u (nA) and every internal signal (formats of dblf_out_t),
+ *                     the values before the filters advance; out->flags ASEHA_F_*.
+ *
+ * <b>Scaling and overflow behaviour:</b> as the file comment: sums in int64 rounded once,
+ * every stored signal saturates (ASEHA_F_CTL_SAT), u limited at u_max (ASEHA_F_U_SAT),
+ * gamma_u <= 0 gives u = 0 (ASEHA_F_GAMMA_ZERO), k clamped at k_min (ASEHA_F_K_MIN),
+ * theta at theta_max (ASEHA_F_BARRIER).
  */
 void dblf_cfbc_step(dblf_cfbc_t *c, const dblf_in_t *in, const pabeso_est_t *est, aseha_model_t *m,
                     aseha_terms_t *t, dblf_out_t *out);

@@ -78,24 +78,85 @@ typedef struct
     uint8_t status;              /* last e2e_p02_status_t returned */
 } e2e_p02_rx_t;
 
-/* AUTOSAR Crc_CalculateCRC8H2F: is_first_call != 0 starts from 0xFF and ignores start_value;
- * otherwise start_value is the result of the previous call (chained computation). */
+/**
+ * @brief  AUTOSAR Crc_CalculateCRC8H2F (polynomial 0x2F, final XOR 0xFF).
+ * @param[in] data           length bytes (may be NULL when length is 0).
+ * @param[in] length         number of bytes.
+ * @param[in] start_value    result of the previous call (chained computation); ignored when
+ *                           is_first_call != 0 (the CRC then starts from 0xFF).
+ * @param[in] is_first_call  non-zero for the first call of a chain.
+ * @return the CRC.
+ *
+ * <b>Scaling and overflow behaviour:</b> integer bytes only, no overflow (uint8 arithmetic).
+ */
 uint8_t e2e_crc8h2f(const uint8_t *data, size_t length, uint8_t start_value, int is_first_call);
 
-/* The Profile-2 CRC of a frame (byte 0 ignored; the counter is read from byte 1). */
+/**
+ * @brief  The Profile-2 CRC of a frame.
+ * @param[in] cfg   profile configuration (data_length >= 2, DataIDList).
+ * @param[in] data  cfg->data_length bytes; byte 0 (the CRC) is ignored, the counter is the
+ *                  low nibble of byte 1.
+ * @return CRC8H2F over bytes 1..data_length-1 and DataIDList[counter].
+ *
+ * <b>Scaling and overflow behaviour:</b> none (byte arithmetic).
+ */
 uint8_t e2e_p02_compute_crc(const e2e_p02_config_t *cfg, const uint8_t *data);
 
-/* Write counter (low nibble of byte 1; the high nibble is kept) and the CRC (byte 0). */
+/**
+ * @brief  Write an alive counter and the CRC into a frame.
+ * @param[in]     cfg      profile configuration.
+ * @param[in]     counter  alive counter; only its low nibble is used.
+ * @param[in,out] data     frame: low nibble of byte 1 = counter (high nibble kept), byte 0
+ *                         = e2e_p02_compute_crc().
+ *
+ * <b>Scaling and overflow behaviour:</b> none (byte arithmetic).
+ */
 void e2e_p02_protect_counter(const e2e_p02_config_t *cfg, uint8_t counter, uint8_t *data);
 
+/**
+ * @brief  Transmitter state before the first frame (counter 0: the first frame carries 1).
+ * @param[out] tx  sender state.
+ *
+ * <b>Scaling and overflow behaviour:</b> none.
+ */
 void e2e_p02_tx_init(e2e_p02_tx_t *tx);
-/* Increment tx->counter (mod 16), then e2e_p02_protect_counter() with it. */
+
+/**
+ * @brief  Protect the next frame: tx->counter + 1 (mod 16), then e2e_p02_protect_counter().
+ * @param[in]     cfg   profile configuration.
+ * @param[in,out] tx    sender state (counter incremented).
+ * @param[in,out] data  frame to protect (bytes 0 and 1 written).
+ *
+ * <b>Scaling and overflow behaviour:</b> the counter wraps modulo 16 by definition of the profile.
+ */
 void e2e_p02_protect(const e2e_p02_config_t *cfg, e2e_p02_tx_t *tx, uint8_t *data);
 
+/**
+ * @brief  Receiver state before the first frame (waits for a CRC-valid frame).
+ * @param[out] rx  receiver state.
+ *
+ * <b>Scaling and overflow behaviour:</b> none.
+ */
 void e2e_p02_rx_init(e2e_p02_rx_t *rx);
+
+/**
+ * @brief  Check a received frame (AUTOSAR E2E Profile 2 state machine).
+ * @param[in]     cfg   profile configuration (max_delta_counter 1..15).
+ * @param[in,out] rx    receiver state (updated for every status but ERROR).
+ * @param[in]     data  cfg->data_length bytes of the frame.
+ * @return OK, INITIAL, OK_SOME_LOST (accepted), REPEATED, WRONG_SEQUENCE or ERROR (CRC).
+ *
+ * <b>Scaling and overflow behaviour:</b> counter differences are taken modulo 16.
+ */
 e2e_p02_status_t e2e_p02_check(const e2e_p02_config_t *cfg, e2e_p02_rx_t *rx, const uint8_t *data);
 
-/* 1 for OK, INITIAL and OK_SOME_LOST (the data may be used), else 0. */
+/**
+ * @brief  Whether the data of a frame with this status may be used.
+ * @param[in] status  a result of e2e_p02_check().
+ * @return 1 for OK, INITIAL and OK_SOME_LOST, else 0.
+ *
+ * <b>Scaling and overflow behaviour:</b> none.
+ */
 int e2e_p02_status_accepted(e2e_p02_status_t status);
 
 #ifdef __cplusplus

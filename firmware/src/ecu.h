@@ -80,17 +80,56 @@ typedef struct
     uint32_t cfg_ok; /**< cfg->version == ASEHA_CONFIG_VERSION (else mode FAULT) */
 } ecu_t;
 
+/**
+ * @brief  Bind the task to a configuration and reset it (z0 = 0).
+ * @param[out] e    instance (caller-owned).
+ * @param[in]  cfg  configuration (kept by reference; must outlive e).  A cfg->version other
+ *                  than ASEHA_CONFIG_VERSION puts the task in ECU_MODE_FAULT (u = 0).
+ *
+ * <b>Scaling and overflow behaviour:</b> none (no arithmetic).
+ */
 void ecu_init(ecu_t *e, const aseha_config_t *cfg);
-/** z0 in the observer state formats (Q31 m, Q29 m/s, Q22 m/s^2, Q20 m/s^3). */
+
+/**
+ * @brief  Restart model, observer and controller from an initial estimate.
+ * @param[in,out] e   instance.
+ * @param[in]     z0  estimate in the observer state formats (Q31 m, Q29 m/s, Q22 m/s^2,
+ *                    Q20 m/s^3).
+ *
+ * <b>Scaling and overflow behaviour:</b> none; mode INIT (or FAULT for a bad config).
+ */
 void ecu_reset(ecu_t *e, const int32_t z0[4]);
+
+/**
+ * @brief  One period of the task: range checks, model, estimate, control, propagation.
+ * @param[in,out] e    instance.
+ * @param[in]     in   inputs (formats of ecu_in_t: x_L nm, pressures Pa, references).
+ * @param[out]    out  outputs (formats of ecu_out_t: u nA, internal signals, mode, flags).
+ *
+ * <b>Scaling and overflow behaviour:</b> inputs outside their range are saturated and
+ * flagged (ASEHA_F_*_RANGE, mode DEGRADED); every internal signal saturates to its format
+ * (ASEHA_F_OBS_SAT / ASEHA_F_CTL_SAT), never wraps; u is limited to u_max.
+ */
 void ecu_step(ecu_t *e, const ecu_in_t *in, ecu_out_t *out);
 
-/** nm -> Q31 m (the ECU's input conversion), exposed for the tests. */
+/**
+ * @brief  The ECU's input conversion nm -> Q31 m, exposed for the tests.
+ * @param[in] x_nm  position in nm (Q0), any int32.
+ * @return round(x_nm 2^31 / 1e9) in Q31 m, saturated to int32.
+ *
+ * <b>Scaling and overflow behaviour:</b> Q0 x Q29 constant (2^31/1e9) -> Q31, rounded once
+ * (ties up), saturated (|x| >= 1 m).
+ */
 int32_t ecu_x_nm_to_q31(int32_t x_nm);
 
-/** sizeof of the public structs, for the SIL's ABI check: which = 0 config, 1 ecu_t,
- *  2 ecu_in_t, 3 ecu_out_t, 4 aseha_terms_t, 5 pabeso_t, 6 pabeso_est_t, 7 dblf_cfbc_t,
- *  8 dblf_out_t, 9 dblf_in_t; other values 0. */
+/**
+ * @brief  sizeof of the public structs, for the SIL's ABI check.
+ * @param[in] which  0 config, 1 ecu_t, 2 ecu_in_t, 3 ecu_out_t, 4 aseha_terms_t, 5 pabeso_t,
+ *                   6 pabeso_est_t, 7 dblf_cfbc_t, 8 dblf_out_t, 9 dblf_in_t.
+ * @return the size in bytes; 0 for any other value.
+ *
+ * <b>Scaling and overflow behaviour:</b> none.
+ */
 uint32_t ecu_abi_size(uint32_t which);
 
 #endif /* ECU_H */

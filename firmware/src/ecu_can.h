@@ -175,48 +175,113 @@ typedef struct
     uint8_t release_counter; /* sample counter latched by the last ecu_can_note_release() */
 } ecu_can_t;
 
-/* The default configuration (ECU_CAN_CONFIG_DEFAULT). */
+/**
+ * @brief  The default configuration (ECU_CAN_CONFIG_DEFAULT).
+ * @param[out] cfg  filled with the defaults.
+ *
+ * <b>Scaling and overflow behaviour:</b> none.
+ */
 void ecu_can_default_config(ecu_can_config_t *cfg);
 
-/* Store cfg (NULL: the defaults) and reset. Returns 0, or -1 (ecu untouched) when ecu is NULL
- * or cfg is invalid (x_l_abs_max_raw outside 0..524288, or p_min_raw > p_max_raw). */
+/**
+ * @brief  Store a configuration and reset.
+ * @param[out] ecu  instance (caller-owned).
+ * @param[in]  cfg  configuration, copied; NULL: the defaults.
+ * @return 0, or -1 (ecu untouched) when ecu is NULL or cfg is invalid (x_l_abs_max_raw
+ *         outside 0..524288, or p_min_raw > p_max_raw).
+ *
+ * <b>Scaling and overflow behaviour:</b> none.
+ */
 int ecu_can_init(ecu_can_t *ecu, const ecu_can_config_t *cfg);
 
-/* Back to the state after init, keeping the configuration: empty mailbox, counters 0, E2E
- * receiver waiting for its first frame, transmit counters 0 (the next frame of each message
- * carries alive counter 1). */
+/**
+ * @brief  Back to the state after init, keeping the configuration.
+ * @param[in,out] ecu  instance: empty mailbox, counters 0, E2E receiver waiting for its first
+ *                     frame, transmit counters 0 (the next frame of each message carries
+ *                     alive counter 1).
+ *
+ * <b>Scaling and overflow behaviour:</b> none.
+ */
 void ecu_can_reset(ecu_can_t *ecu);
 
-/* Handle one received frame; id is the 11-bit identifier (any flag bits make it unknown), dlc
- * the data length, data its bytes (read only for id 0x110 with dlc 8; may then not be NULL). */
+/**
+ * @brief  Handle one received frame.
+ * @param[in,out] ecu     instance (mailbox, counters and E2E receiver updated).
+ * @param[in]     id      11-bit identifier (any flag bits make it unknown).
+ * @param[in]     dlc     data length.
+ * @param[in]     data    the bytes (read only for id 0x110 with dlc 8; then not NULL).
+ * @param[in]     now_us  reception time, us (modulo 2^32).
+ * @return what happened to the frame (ecu_can_rx_status_t).
+ *
+ * <b>Scaling and overflow behaviour:</b> raw values are range-checked against the configuration,
+ * never converted; the fault counters saturate at UINT32_MAX.
+ */
 ecu_can_rx_status_t ecu_can_rx(ecu_can_t *ecu, uint32_t id, uint8_t dlc, const uint8_t data[8],
                                uint32_t now_us);
 
-/* The mailbox and its age at now_us. Ages are computed modulo 2^32 us; an age of 2^31 us
- * (35.8 min) or more cannot be told from a sample ahead of now_us, but the stale flag stays 1
- * through it as long as ecu_can_note_release() runs periodically. */
+/**
+ * @brief  The mailbox and its age at now_us.
+ * @param[in]  ecu     instance.
+ * @param[in]  now_us  current time, us.
+ * @param[out] out     sample, age and stale flag.
+ *
+ * <b>Scaling and overflow behaviour:</b> ages are computed modulo 2^32 us; an age of 2^31 us (35.8
+ * min) or more cannot be told from a sample ahead of now_us, but the stale flag stays 1 through it
+ * as long as ecu_can_note_release() runs periodically.
+ */
 void ecu_can_sensors(const ecu_can_t *ecu, uint32_t now_us, ecu_can_sensors_t *out);
 
-/* Call once per task release: when a sample has been accepted before and it is stale at now_us
- * (as ecu_can_sensors() says), counts one cnt.stale and latches the staleness until the next
- * accepted sample. Releases before the first accepted sample (INIT) are not counted. Latches
- * the sample's counter for ecu_can_pack_valve_command(). */
+/**
+ * @brief  Call once per task release.
+ * @param[in,out] ecu     instance: when a sample has been accepted before and it is stale at
+ *                        now_us (as ecu_can_sensors() says), one cnt.stale is counted and the
+ *                        staleness latched until the next accepted sample (releases before
+ *                        the first sample are not counted); the sample's counter is latched
+ *                        for ecu_can_pack_valve_command().
+ * @param[in]     now_us  release time, us.
+ *
+ * <b>Scaling and overflow behaviour:</b> the counters saturate at 65535.
+ */
 void ecu_can_note_release(ecu_can_t *ecu, uint32_t now_us);
 
-/* Pack ValveCommand into out[0..7]: u = u_nA (1 nA LSB, the whole int32 range is the field's),
- * mode saturated to 0..3, SensorCounter = counter latched by the last ecu_can_note_release()
- * (0 before the first sample), then E2E protect (alive counter +1, CRC). Returns the DLC (8),
- * or 0 (nothing written, no counter used) when ecu or out is NULL. */
+/**
+ * @brief  Pack ValveCommand.
+ * @param[in,out] ecu   instance (E2E transmit counter incremented).
+ * @param[in]     u_nA  command, 1 nA LSB (the whole int32 range is the field's).
+ * @param[in]     mode  ECU mode, saturated to 0..3.
+ * @param[out]    out   8 bytes: u, mode, SensorCounter = the counter latched by the last
+ *                      ecu_can_note_release() (0 before the first sample), E2E counter, CRC.
+ * @return the DLC (8), or 0 (nothing written, no counter used) when ecu or out is NULL.
+ *
+ * <b>Scaling and overflow behaviour:</b> fields saturate to their DBC ranges, never wrap.
+ */
 uint8_t ecu_can_pack_valve_command(ecu_can_t *ecu, int32_t u_nA, uint8_t mode, uint8_t out[8]);
 
-/* Pack EcuStatus1: mode saturated to 0..3, xi1_raw (20 nm LSB) to -8388608..8388607, z4_raw
- * (0.004 m/s^3 LSB) to -524288..524287, E2E protect. Returns 8, or 0 for a NULL pointer. */
+/**
+ * @brief  Pack EcuStatus1.
+ * @param[in,out] ecu      instance (E2E transmit counter incremented).
+ * @param[in]     mode     saturated to 0..3.
+ * @param[in]     xi1_raw  20 nm LSB, saturated to -8388608..8388607.
+ * @param[in]     z4_raw   0.004 m/s^3 LSB, saturated to -524288..524287.
+ * @param[out]    out      8 bytes, E2E protected.
+ * @return 8, or 0 for a NULL pointer.
+ *
+ * <b>Scaling and overflow behaviour:</b> fields saturate to their DBC ranges, never wrap.
+ */
 uint8_t ecu_can_pack_status1(ecu_can_t *ecu, uint8_t mode, int32_t xi1_raw, int32_t z4_raw,
                              uint8_t out[8]);
 
-/* Pack EcuStatus2: w_opt_raw (1/16 rad/s LSB) saturated to 0..4095, k_raw (0.2 um LSB) to
- * 0..1048575, the rx fault counters from ecu->cnt saturated to 0..15 (rx_counter_errors =
- * repeated + wrong_sequence), E2E protect. Returns 8, or 0 for a NULL pointer. */
+/**
+ * @brief  Pack EcuStatus2.
+ * @param[in,out] ecu        instance (E2E transmit counter incremented).
+ * @param[in]     w_opt_raw  1/16 rad/s LSB, saturated to 0..4095.
+ * @param[in]     k_raw      0.2 um LSB, saturated to 0..1048575.
+ * @param[out]    out        8 bytes: also the rx fault counters of ecu->cnt saturated to
+ *                           0..15 (rx_counter_errors = repeated + wrong_sequence), E2E.
+ * @return 8, or 0 for a NULL pointer.
+ *
+ * <b>Scaling and overflow behaviour:</b> fields saturate to their DBC ranges, never wrap.
+ */
 uint8_t ecu_can_pack_status2(ecu_can_t *ecu, int32_t w_opt_raw, int32_t k_raw, uint8_t out[8]);
 
 #ifdef __cplusplus

@@ -101,29 +101,102 @@ typedef struct
     uint32_t flags; /**< saturation flags of the current tick */
 } pabeso_t;
 
+/**
+ * @brief  Bind the observer to its configuration and reset it (z0 = 0).
+ * @param[out] o    instance (caller-owned).
+ * @param[in]  cfg  observer configuration (kept by reference; must outlive o).
+ *
+ * <b>Scaling and overflow behaviour:</b> none (no arithmetic).
+ */
 void pabeso_init(pabeso_t *o, const aseha_obs_cfg_t *cfg);
-/** z0 in the state formats; restarts the bandwidth filter. */
+
+/**
+ * @brief  Restart from an estimate; restarts the bandwidth filter.
+ * @param[in,out] o   instance.
+ * @param[in]     z0  estimate in the state formats (Q31 m, Q29 m/s, Q22 m/s^2, Q20 m/s^3).
+ *
+ * <b>Scaling and overflow behaviour:</b> none; remainders cleared.
+ */
 void pabeso_reset(pabeso_t *o, const int32_t z0[4]);
 
-/** Bandwidth law + innovation: fills est, holds e1 and w for pabeso_propagate(). */
+/**
+ * @brief  Bandwidth law and innovation of this tick; holds e1 and w for pabeso_propagate().
+ * @param[in,out] o       instance (gains recomputed when w changes).
+ * @param[in]     x_q31   measured x_L, Q31 m.
+ * @param[in]     p_p_pa  P_p, Q0 Pa.
+ * @param[in]     p_r_pa  P_r, Q0 Pa.
+ * @param[out]    est     z_k, e1, w, w_d, P_L and the gain products (formats of pabeso_est_t).
+ *
+ * <b>Scaling and overflow behaviour:</b> e1, P_L and the gain products saturate to their
+ * formats (ASEHA_F_OBS_SAT in est->flags); w is clamped to [w_min, w_max].
+ */
 void pabeso_estimate(pabeso_t *o, int32_t x_q31, int32_t p_p_pa, int32_t p_r_pa, pabeso_est_t *est);
 
-/** One RK4 step with the applied command u (nA) and gamma_u of sign(u) (Q38 (m/s^3)/nA). */
+/**
+ * @brief  One RK4 step of eq. 10 with e1, u, the model terms and w held over the period.
+ * @param[in,out] o          instance (after pabeso_estimate() of this tick).
+ * @param[in]     t          model terms of this tick (alpha_h Q15, beta_h Q25, d_phy Q20).
+ * @param[in]     gamma_q38  gamma_u of sign(u), Q38 (m/s^3)/nA.
+ * @param[in]     u_nA       applied command, Q0 nA.
+ *
+ * <b>Scaling and overflow behaviour:</b> stage increments in Q(state + PABESO_XB), stage
+ * states rounded to the state formats, the final update with error feedback (file
+ * comment); every state saturates (ASEHA_F_OBS_SAT in o->flags), never wraps.
+ */
 void pabeso_propagate(pabeso_t *o, const aseha_terms_t *t, int32_t gamma_q38, int32_t u_nA);
 
-/** Eq. 10's estimate and propagation in one call (observer-only use). */
+/**
+ * @brief  pabeso_estimate() and pabeso_propagate() in one call (observer-only use).
+ * @param[in,out] o          instance.
+ * @param[in]     x_q31      measured x_L, Q31 m.
+ * @param[in]     p_p_pa     P_p, Q0 Pa.
+ * @param[in]     p_r_pa     P_r, Q0 Pa.
+ * @param[in]     t          model terms of this tick.
+ * @param[in]     gamma_q38  gamma_u of sign(u), Q38 (m/s^3)/nA.
+ * @param[in]     u_nA       applied command, Q0 nA.
+ * @param[out]    est        the estimate used (before propagation); flags of both calls.
+ *
+ * <b>Scaling and overflow behaviour:</b> as the two functions.
+ */
 void pabeso_step(pabeso_t *o, int32_t x_q31, int32_t p_p_pa, int32_t p_r_pa, const aseha_terms_t *t,
                  int32_t gamma_q38, int32_t u_nA, pabeso_est_t *est);
 
-/** Gains of eq. 9 for a bandwidth: G = l_i w^i, HG = T l_i w^i (formats as pabeso_t). */
+/**
+ * @brief  Gains of eq. 9 for a bandwidth.
+ * @param[in]  cfg    observer configuration (q_w, q_g, q_hg, l, h).
+ * @param[in]  w_q23  bandwidth, Q23 rad/s, in [0, w_max].
+ * @param[out] G      l_i w^i in Q(cfg->q_g[i]).
+ * @param[out] HG     T l_i w^i in Q(cfg->q_hg[i]).
+ *
+ * <b>Scaling and overflow behaviour:</b> 32 x 32 -> 64-bit products, each rounded once
+ * (ties up) and saturated to int32; the generator chooses the formats so that the value
+ * at w_max uses 30 bits and every shift lies in [1, 62].
+ */
 void pabeso_gains(const aseha_obs_cfg_t *cfg, int32_t w_q23, int32_t G[4], int32_t HG[4]);
 
-/** Gain products l2 w^2 e1, l3 w^3 e1, l4 w^4 e1 into est (formats as pabeso_est_t);
- *  w Q23, e1 Q31 (the controller's inputs from the observer). */
+/**
+ * @brief  Gain products l2 w^2 e1, l3 w^3 e1, l4 w^4 e1 (the controller's inputs).
+ * @param[in]     cfg     observer configuration.
+ * @param[in]     w_q23   bandwidth, Q23 rad/s.
+ * @param[in]     e1_q31  innovation, Q31 m.
+ * @param[in,out] est     ge2 (Q22 m/s^2), ge3 (Q20 m/s^3), ge4 (Q16 m/s^4) written;
+ *                        ASEHA_F_OBS_SAT ORed into est->flags on saturation.
+ *
+ * <b>Scaling and overflow behaviour:</b> one rounding per product (ties up), saturated.
+ */
 void pabeso_gain_products(const aseha_obs_cfg_t *cfg, int32_t w_q23, int32_t e1_q31,
                           pabeso_est_t *est);
 
-/** Desired bandwidth of eq. 7 (PABESO) from P_L (Q4 Pa), Q23 rad/s. */
+/**
+ * @brief  Desired bandwidth of eq. 7 (PABESO).
+ * @param[in] cfg     observer configuration.
+ * @param[in] P_L_q4  load pressure, Q4 Pa.
+ * @return w_d in Q23 rad/s, in [w_min, w_max].
+ *
+ * <b>Scaling and overflow behaviour:</b> eta (|P_L - P_nom| - delta_P) / P_max in Q27
+ * (saturated below 16), fx_tanh_q30() (<= 6 LSB of Q30), one rounded product with
+ * w_max - w_min.
+ */
 int32_t pabeso_bandwidth(const aseha_obs_cfg_t *cfg, int32_t P_L_q4);
 
 #endif /* PABESO_H */
