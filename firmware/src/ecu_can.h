@@ -214,7 +214,7 @@ void ecu_can_reset(ecu_can_t *ecu);
  * @return what happened to the frame (ecu_can_rx_status_t).
  *
  * <b>Scaling and overflow behaviour:</b> raw values are range-checked against the configuration,
- * never converted; the fault counters saturate at UINT32_MAX.
+ * never converted; the fault counters saturate at 65535.
  */
 ecu_can_rx_status_t ecu_can_rx(ecu_can_t *ecu, uint32_t id, uint8_t dlc, const uint8_t data[8],
                                uint32_t now_us);
