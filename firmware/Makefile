@@ -117,7 +117,7 @@ $(HOST_DIR)/obj/%.o: %.c $(HDRS)
 test: $(TEST_BINS)
 	@set -e; for t in $(TEST_BINS); do echo "== $$t"; ./$$t; done
 
-$(TEST_BLD)/test_%: $(TEST_DIR)/test_%.c $(TEST_OBJS) $(HDRS)
+$(TEST_BLD)/test_%: $(TEST_DIR)/test_%.c $(TEST_OBJS) $(HDRS) $(TEST_DIR)/test_check.h
 	@mkdir -p $(@D)
 	$(CC) $(CPPFLAGS) -I$(TEST_DIR) $(TEST_CFLAGS) $< $(TEST_OBJS) -lm -o $@
 

@@ -223,18 +223,25 @@ static void ctl_alpha1(const aseha_ctl_cfg_t *cfg, int32_t v_d, int32_t r30, dbl
     w->alpha1 = fx_sat32_f((int64_t)v_d - t1 + t2, fl, ASEHA_F_CTL_SAT);
 }
 
+/* Start the command filter at its first input, then the tracking error z - alpha_f - v of the
+ * next step (xi2 = z2 - alpha1f - v1, xi3 = z3 - alpha2f - v2), saturated; alpha_f and v out. */
+static int32_t ctl_error(dblf_filt_t *f, const dblf_comp_t *cp, int32_t alpha, int32_t z,
+                         int32_t *af, int32_t *v, uint32_t *fl)
+{
+    filt_start(f, alpha);
+    *af = f->x1;
+    *v = cp->v;
+    return fx_sat32_f((int64_t)z - (int64_t)*af - (int64_t)*v, fl, ASEHA_F_CTL_SAT);
+}
+
 /* ---- eqs. 17 and 21: first command filter and compensator, xi2 and alpha2 (Q22) ---- */
 static void ctl_alpha2(dblf_cfbc_t *c, const pabeso_est_t *est, dblf_out_t *w, uint32_t *fl)
 {
     const aseha_ctl_cfg_t *cfg = c->cfg;
     int32_t a1f;
     int32_t v1;
-    int32_t xi2;
+    const int32_t xi2 = ctl_error(&c->f1, &c->c1, w->alpha1, est->z[1], &a1f, &v1, fl);
     int64_t s;
-    filt_start(&c->f1, w->alpha1);
-    a1f = c->f1.x1;
-    v1 = c->c1.v;
-    xi2 = fx_sat32_f((int64_t)est->z[1] - (int64_t)a1f - (int64_t)v1, fl, ASEHA_F_CTL_SAT);
     /* all terms in Q49 (each < 2^58), one rounding to Q22 */
     s = fx_scale64((int64_t)c->f1.x2, 27U);                  /* alpha1f', Q22 -> Q49 */
     s -= fx_mul_rs(cfg->c1.rho, v1, 4U);                     /* Q24 x Q29 = Q53 -> Q49 */
@@ -257,12 +264,8 @@ static void ctl_numerator(dblf_cfbc_t *c, const aseha_terms_t *t, const pabeso_e
     const aseha_ctl_cfg_t *cfg = c->cfg;
     int32_t a2f;
     int32_t v2;
-    int32_t xi3;
+    const int32_t xi3 = ctl_error(&c->f2, &c->c2, w->alpha2, est->z[2], &a2f, &v2, fl);
     int64_t num;
-    filt_start(&c->f2, w->alpha2);
-    a2f = c->f2.x1;
-    v2 = c->c2.v;
-    xi3 = fx_sat32_f((int64_t)est->z[2] - (int64_t)a2f - (int64_t)v2, fl, ASEHA_F_CTL_SAT);
     /* numerator in Q36 (every term < 2^58) */
     num = -fx_mul_rs(cfg->K3, xi3, 6U);          /* Q42 -> Q36 */
     num -= fx_mul_rs(t->alpha_h, est->z[1], 8U); /* Q15 x Q29 = Q44 */

@@ -29,23 +29,7 @@
 #include "fixmath.h"
 #include "pabeso.h"
 
-static int g_passed = 0;
-static int g_failed = 0;
-
-static void check(int ok, const char *what, int line)
-{
-    if (ok != 0)
-    {
-        g_passed++;
-    }
-    else
-    {
-        g_failed++;
-        printf("FAIL line %d: %s\n", line, what);
-    }
-}
-
-#define CHECK(cond) check((cond) ? 1 : 0, #cond, __LINE__)
+#include "test_check.h"
 
 /* ---- deterministic generator (xorshift64*) ---- */
 static uint64_t g_rng = 0x9E3779B97F4A7C15ULL;
@@ -552,6 +536,5 @@ int main(void)
     test_random_soak();
     test_wrong_config_version_faults();
     test_abi_sizes();
-    printf("ecu: %d passed, %d failed\n", g_passed, g_failed);
-    return (g_failed == 0) ? 0 : 1;
+    return check_summary("ecu");
 }

@@ -16,21 +16,7 @@
 #include "e2e_p02.h"
 #include "ecu_can.h"
 
-static int g_passed = 0;
-static int g_failed = 0;
-
-static void check(int ok, const char *what, int line, long long got, long long want)
-{
-    if (ok != 0)
-    {
-        g_passed++;
-    }
-    else
-    {
-        g_failed++;
-        printf("FAIL line %d: %s: got %lld, want %lld\n", line, what, got, want);
-    }
-}
+#include "test_check.h"
 
 static void check_eq(long long got, long long want, const char *what, int line)
 {
@@ -39,7 +25,6 @@ static void check_eq(long long got, long long want, const char *what, int line)
 
 /* Each argument is evaluated exactly once (several have side effects). */
 #define CHECK_EQ(got, want) check_eq((long long)(got), (long long)(want), #got, __LINE__)
-#define CHECK(cond)         check((cond) ? 1 : 0, #cond, __LINE__, 0, 1)
 
 static const e2e_p02_config_t PS_E2E = ASEHA_PLANT_SENSORS_E2E_P02_CONFIG;
 static const e2e_p02_config_t VC_E2E = ASEHA_VALVE_COMMAND_E2E_P02_CONFIG;
@@ -791,6 +776,5 @@ int main(void)
     test_tx_status1();
     test_tx_status2();
     test_tx_counters_independent_and_reset();
-    printf("ecu_can: %d passed, %d failed\n", g_passed, g_failed);
-    return (g_failed == 0) ? 0 : 1;
+    return check_summary("ecu_can");
 }

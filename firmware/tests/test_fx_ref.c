@@ -16,21 +16,7 @@
 
 #include "fx_ref.h"
 
-static int g_passed = 0;
-static int g_failed = 0;
-
-static void check(int ok, const char *what, int line, long long got, long long want)
-{
-    if (ok != 0)
-    {
-        g_passed++;
-    }
-    else
-    {
-        g_failed++;
-        printf("FAIL line %d: %s: got %lld, want %lld\n", line, what, got, want);
-    }
-}
+#include "test_check.h"
 
 #define CHECK_EQ(got, want)                                                        \
     check((long long)(got) == (long long)(want), #got, __LINE__, (long long)(got), \
@@ -329,6 +315,5 @@ int main(void)
     test_sqrt();
     test_exp_tanh();
     test_trig();
-    printf("fx_ref: %d passed, %d failed\n", g_passed, g_failed);
-    return (g_failed == 0) ? 0 : 1;
+    return check_summary("fx_ref");
 }
