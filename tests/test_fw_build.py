@@ -163,7 +163,7 @@ def test_firmware_size(capsys: pytest.CaptureFixture[str]) -> None:
     d = json.loads(capsys.readouterr().out)
     task = d["ecu_task"]
     assert 2000 < task["text"] < 20000 and task["data"] == 0 and task["bss"] == 0
-    for obj in ("pabeso.o", "dblf_cfbc.o", "aseha_model.o", "ecu.o", "fx_extra.o"):
+    for obj in ("pabeso.o", "dblf_cfbc.o", "aseha_model.o", "ecu.o", "fixmath.o"):
         assert d["objects"][obj]["text"] > 0
     assert main(["firmware", "size"]) == 0
     text = capsys.readouterr().out
@@ -179,3 +179,32 @@ def test_instructions_per_step_regression_guard() -> None:
     res = bench_sil.run(full=False)
     for case, limit in MAX_INSTR_PER_STEP.items():
         assert 500 < res[case]["ecu_step"] < limit, (case, res[case])
+
+
+def test_generator_reads_the_observer_formats_from_pabeso_h(tmp_path: Path) -> None:
+    from ecu_emulator import fw_config
+
+    f = fw_config.header_formats()
+    # the RK4 increment formats are the state formats plus the extra bits (pabeso.h), as used
+    assert [f[f"PABESO_Q_INC{i}"] for i in range(1, 5)] == [f[f"PABESO_Q_Z{i}"] + f["PABESO_XB"] for i in range(1, 5)]
+    assert fw_config._Q_INC == (47, 45, 38, 36) and fw_config.FIELDS["obs.h"][0] == f["PABESO_Q_H"]
+    hdr = tmp_path / "pabeso.h"
+    hdr.write_text("#define PABESO_H\n#define PABESO_Q_A 3U /**< a */\n#define PABESO_Q_B (PABESO_Q_A + 4U)\n")
+    assert fw_config.header_formats(hdr) == {"PABESO_Q_A": 3, "PABESO_Q_B": 7}
+    bad = tmp_path / "bad.h"
+    bad.write_text("#define PABESO_Q_C (1U << 2U)\n")
+    with pytest.raises(ValueError, match="cannot evaluate"):
+        fw_config.header_formats(bad)
+
+
+def test_firmware_c_style_is_clang_formatted(tmp_path: Path) -> None:
+    """`make -C firmware format-check` (firmware/.clang-format on src/, tests/) passes; a misformatted file fails."""
+    sup.require_tool("make")
+    sup.require_tool("clang-format")  # skips on a developer machine, fails under CI=true
+    proc = firmware_build.run_make("format-check", check=False)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    bad = tmp_path / "bad.c"
+    bad.write_text("int f(int x){if(x){return 1;}return 0;}\n")
+    style = f"--style=file:{firmware_build.FIRMWARE_DIR / '.clang-format'}"
+    proc = subprocess.run(["clang-format", style, "--dry-run", "--Werror", str(bad)], capture_output=True, text=True)
+    assert proc.returncode != 0 and "clang-format-violations" in proc.stderr

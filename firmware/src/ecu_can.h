@@ -75,34 +75,39 @@ extern "C" {
 
 /* Raw ranges of the DBC signals (= the DBC [min|max] divided by the scale; the C test checks
  * them against the generated aseha_*_is_in_range() functions, the pytest against cantools). */
-#define ECU_CAN_X_L_ABS_RAW_LIMIT ((int32_t)524288) /* largest |x_L raw| (of -524288; max 524287) */
-#define ECU_CAN_MODE_RAW_MAX ((uint8_t)3u)
-#define ECU_CAN_XI1_RAW_MIN ((int32_t)-8388608)
-#define ECU_CAN_XI1_RAW_MAX ((int32_t)8388607)
-#define ECU_CAN_Z4_RAW_MIN ((int32_t)-524288)
-#define ECU_CAN_Z4_RAW_MAX ((int32_t)524287)
-#define ECU_CAN_W_OPT_RAW_MAX ((int32_t)4095)
-#define ECU_CAN_K_RAW_MAX ((int32_t)1048575)
-#define ECU_CAN_FAULT_COUNT_MAX ((uint8_t)15u) /* uint4 fault counters of EcuStatus2 */
+/* largest |x_L raw| (of -524288; max 524287) */
+#define ECU_CAN_X_L_ABS_RAW_LIMIT ((int32_t)524288)
+#define ECU_CAN_MODE_RAW_MAX      ((uint8_t)3u)
+#define ECU_CAN_XI1_RAW_MIN       ((int32_t)-8388608)
+#define ECU_CAN_XI1_RAW_MAX       ((int32_t)8388607)
+#define ECU_CAN_Z4_RAW_MIN        ((int32_t)-524288)
+#define ECU_CAN_Z4_RAW_MAX        ((int32_t)524287)
+#define ECU_CAN_W_OPT_RAW_MAX     ((int32_t)4095)
+#define ECU_CAN_K_RAW_MAX         ((int32_t)1048575)
+#define ECU_CAN_FAULT_COUNT_MAX   ((uint8_t)15u) /* uint4 fault counters of EcuStatus2 */
 
 /* Defaults of ecu_can_config_t. */
 #define ECU_CAN_STALE_TIMEOUT_US_DEFAULT ((uint32_t)3000u) /* 3 periods of PlantSensors (1 ms) */
-#define ECU_CAN_X_L_ABS_MAX_RAW_DEFAULT ((int32_t)500000) /* 0.1 m / 0.2 um: the stroke limit */
-#define ECU_CAN_P_MIN_RAW_DEFAULT ((uint16_t)0u)     /* 0 Pa (absolute; the tank is at 0 Pa) */
-#define ECU_CAN_P_MAX_RAW_DEFAULT ((uint16_t)65534u) /* 26.2136 MPa; 65535 = sensor clipped */
+#define ECU_CAN_X_L_ABS_MAX_RAW_DEFAULT  ((int32_t)500000) /* 0.1 m / 0.2 um: the stroke limit */
+#define ECU_CAN_P_MIN_RAW_DEFAULT        ((uint16_t)0u) /* 0 Pa (absolute; the tank is at 0 Pa) */
+#define ECU_CAN_P_MAX_RAW_DEFAULT        ((uint16_t)65534u) /* 26.2136 MPa; 65535 = sensor clipped */
 
-typedef struct {
+typedef struct
+{
     uint32_t stale_timeout_us; /* sample is stale when its age is > this, us (default 3000) */
     int32_t x_l_abs_max_raw;   /* accepted |x_L| raw, 0.2 um LSB, 0..524288 (default 500000) */
     uint16_t p_min_raw;        /* accepted P_p, P_r raw range, 400 Pa LSB, p_min <= p_max */
     uint16_t p_max_raw;        /* (default 0 .. 65534) */
 } ecu_can_config_t;
 
-#define ECU_CAN_CONFIG_DEFAULT                                                          \
-    { ECU_CAN_STALE_TIMEOUT_US_DEFAULT, ECU_CAN_X_L_ABS_MAX_RAW_DEFAULT,                \
-      ECU_CAN_P_MIN_RAW_DEFAULT, ECU_CAN_P_MAX_RAW_DEFAULT }
+#define ECU_CAN_CONFIG_DEFAULT                                             \
+    {                                                                      \
+        ECU_CAN_STALE_TIMEOUT_US_DEFAULT, ECU_CAN_X_L_ABS_MAX_RAW_DEFAULT, \
+            ECU_CAN_P_MIN_RAW_DEFAULT, ECU_CAN_P_MAX_RAW_DEFAULT           \
+    }
 
-typedef enum {
+typedef enum
+{
     ECU_CAN_ACCEPTED = 0,       /* applied to the mailbox */
     ECU_CAN_UNKNOWN_ID = 1,     /* not a frame this ECU receives (only PlantSensors 0x110 is) */
     ECU_CAN_WRONG_DLC = 2,      /* PlantSensors with a data length other than 8 */
@@ -113,20 +118,22 @@ typedef enum {
 } ecu_can_rx_status_t;
 
 /* Per-reason counters since init/reset, each saturating at 65535. */
-typedef struct {
-    uint16_t unknown_id;     /* frames with an id other than 0x110 (not exported) */
-    uint16_t wrong_dlc;      /* -> EcuStatus2.rx_dlc_errors */
-    uint16_t crc_error;      /* -> EcuStatus2.rx_crc_errors */
-    uint16_t repeated;       /* repeated + wrong_sequence -> EcuStatus2.rx_counter_errors */
+typedef struct
+{
+    uint16_t unknown_id; /* frames with an id other than 0x110 (not exported) */
+    uint16_t wrong_dlc;  /* -> EcuStatus2.rx_dlc_errors */
+    uint16_t crc_error;  /* -> EcuStatus2.rx_crc_errors */
+    uint16_t repeated;   /* repeated + wrong_sequence -> EcuStatus2.rx_counter_errors */
     uint16_t wrong_sequence;
-    uint16_t range;          /* -> EcuStatus2.rx_range */
-    uint16_t stale;          /* releases that found the sample stale -> EcuStatus2.rx_stale */
-    uint16_t lost;           /* frames lost before accepted ones (sum of delta - 1 of the E2E
-                                OK_SOME_LOST frames, range-refused ones included; not exported) */
+    uint16_t range; /* -> EcuStatus2.rx_range */
+    uint16_t stale; /* releases that found the sample stale -> EcuStatus2.rx_stale */
+    uint16_t lost;  /* frames lost before accepted ones (sum of delta - 1 of the E2E
+                       OK_SOME_LOST frames, range-refused ones included; not exported) */
 } ecu_can_counters_t;
 
 /* The latest accepted PlantSensors sample. */
-typedef struct {
+typedef struct
+{
     int32_t x_l_raw;     /* x_L, 0.2 um LSB (int20 range) */
     uint16_t p_p_raw;    /* P_p, 400 Pa LSB, absolute */
     uint16_t p_r_raw;    /* P_r, 400 Pa LSB, absolute */
@@ -138,7 +145,8 @@ typedef struct {
 } ecu_can_mailbox_t;
 
 /* What the periodic task computes with: the mailbox plus its age. */
-typedef struct {
+typedef struct
+{
     int32_t x_l_raw;     /* 0.2 um LSB */
     uint16_t p_p_raw;    /* 400 Pa LSB */
     uint16_t p_r_raw;    /* 400 Pa LSB */
@@ -154,60 +162,126 @@ typedef struct {
 } ecu_can_sensors_t;
 
 /* Caller-owned state; fields are public for inspection, change them only through the API. */
-typedef struct {
+typedef struct
+{
     ecu_can_config_t cfg;
-    e2e_p02_rx_t rx_e2e;       /* PlantSensors receive-side E2E state */
-    e2e_p02_tx_t tx_valve;     /* alive counters of the transmitted messages */
+    e2e_p02_rx_t rx_e2e;   /* PlantSensors receive-side E2E state */
+    e2e_p02_tx_t tx_valve; /* alive counters of the transmitted messages */
     e2e_p02_tx_t tx_status1;
     e2e_p02_tx_t tx_status2;
     ecu_can_mailbox_t mailbox;
     ecu_can_counters_t cnt;
-    uint8_t stale_latched;     /* a release found the sample stale; cleared by the next sample */
-    uint8_t release_counter;   /* sample counter latched by the last ecu_can_note_release() */
+    uint8_t stale_latched;   /* a release found the sample stale; cleared by the next sample */
+    uint8_t release_counter; /* sample counter latched by the last ecu_can_note_release() */
 } ecu_can_t;
 
-/* The default configuration (ECU_CAN_CONFIG_DEFAULT). */
+/**
+ * @brief  The default configuration (ECU_CAN_CONFIG_DEFAULT).
+ * @param[out] cfg  filled with the defaults.
+ *
+ * <b>Scaling and overflow behaviour:</b> none.
+ */
 void ecu_can_default_config(ecu_can_config_t *cfg);
 
-/* Store cfg (NULL: the defaults) and reset. Returns 0, or -1 (ecu untouched) when ecu is NULL
- * or cfg is invalid (x_l_abs_max_raw outside 0..524288, or p_min_raw > p_max_raw). */
+/**
+ * @brief  Store a configuration and reset.
+ * @param[out] ecu  instance (caller-owned).
+ * @param[in]  cfg  configuration, copied; NULL: the defaults.
+ * @return 0, or -1 (ecu untouched) when ecu is NULL or cfg is invalid (x_l_abs_max_raw
+ *         outside 0..524288, or p_min_raw > p_max_raw).
+ *
+ * <b>Scaling and overflow behaviour:</b> none.
+ */
 int ecu_can_init(ecu_can_t *ecu, const ecu_can_config_t *cfg);
 
-/* Back to the state after init, keeping the configuration: empty mailbox, counters 0, E2E
- * receiver waiting for its first frame, transmit counters 0 (the next frame of each message
- * carries alive counter 1). */
+/**
+ * @brief  Back to the state after init, keeping the configuration.
+ * @param[in,out] ecu  instance: empty mailbox, counters 0, E2E receiver waiting for its first
+ *                     frame, transmit counters 0 (the next frame of each message carries
+ *                     alive counter 1).
+ *
+ * <b>Scaling and overflow behaviour:</b> none.
+ */
 void ecu_can_reset(ecu_can_t *ecu);
 
-/* Handle one received frame; id is the 11-bit identifier (any flag bits make it unknown), dlc
- * the data length, data its bytes (read only for id 0x110 with dlc 8; may then not be NULL). */
+/**
+ * @brief  Handle one received frame.
+ * @param[in,out] ecu     instance (mailbox, counters and E2E receiver updated).
+ * @param[in]     id      11-bit identifier (any flag bits make it unknown).
+ * @param[in]     dlc     data length.
+ * @param[in]     data    the bytes (read only for id 0x110 with dlc 8; then not NULL).
+ * @param[in]     now_us  reception time, us (modulo 2^32).
+ * @return what happened to the frame (ecu_can_rx_status_t).
+ *
+ * <b>Scaling and overflow behaviour:</b> raw values are range-checked against the configuration,
+ * never converted; the fault counters saturate at 65535.
+ */
 ecu_can_rx_status_t ecu_can_rx(ecu_can_t *ecu, uint32_t id, uint8_t dlc, const uint8_t data[8],
                                uint32_t now_us);
 
-/* The mailbox and its age at now_us. Ages are computed modulo 2^32 us; an age of 2^31 us
- * (35.8 min) or more cannot be told from a sample ahead of now_us, but the stale flag stays 1
- * through it as long as ecu_can_note_release() runs periodically. */
+/**
+ * @brief  The mailbox and its age at now_us.
+ * @param[in]  ecu     instance.
+ * @param[in]  now_us  current time, us.
+ * @param[out] out     sample, age and stale flag.
+ *
+ * <b>Scaling and overflow behaviour:</b> ages are computed modulo 2^32 us; an age of 2^31 us (35.8
+ * min) or more cannot be told from a sample ahead of now_us, but the stale flag stays 1 through it
+ * as long as ecu_can_note_release() runs periodically.
+ */
 void ecu_can_sensors(const ecu_can_t *ecu, uint32_t now_us, ecu_can_sensors_t *out);
 
-/* Call once per task release: when a sample has been accepted before and it is stale at now_us
- * (as ecu_can_sensors() says), counts one cnt.stale and latches the staleness until the next
- * accepted sample. Releases before the first accepted sample (INIT) are not counted. Latches
- * the sample's counter for ecu_can_pack_valve_command(). */
+/**
+ * @brief  Call once per task release.
+ * @param[in,out] ecu     instance: when a sample has been accepted before and it is stale at
+ *                        now_us (as ecu_can_sensors() says), one cnt.stale is counted and the
+ *                        staleness latched until the next accepted sample (releases before
+ *                        the first sample are not counted); the sample's counter is latched
+ *                        for ecu_can_pack_valve_command().
+ * @param[in]     now_us  release time, us.
+ *
+ * <b>Scaling and overflow behaviour:</b> the counters saturate at 65535.
+ */
 void ecu_can_note_release(ecu_can_t *ecu, uint32_t now_us);
 
-/* Pack ValveCommand into out[0..7]: u = u_nA (1 nA LSB, the whole int32 range is the field's),
- * mode saturated to 0..3, SensorCounter = counter latched by the last ecu_can_note_release()
- * (0 before the first sample), then E2E protect (alive counter +1, CRC). Returns the DLC (8),
- * or 0 (nothing written, no counter used) when ecu or out is NULL. */
+/**
+ * @brief  Pack ValveCommand.
+ * @param[in,out] ecu   instance (E2E transmit counter incremented).
+ * @param[in]     u_nA  command, 1 nA LSB (the whole int32 range is the field's).
+ * @param[in]     mode  ECU mode, saturated to 0..3.
+ * @param[out]    out   8 bytes: u, mode, SensorCounter = the counter latched by the last
+ *                      ecu_can_note_release() (0 before the first sample), E2E counter, CRC.
+ * @return the DLC (8), or 0 (nothing written, no counter used) when ecu or out is NULL.
+ *
+ * <b>Scaling and overflow behaviour:</b> fields saturate to their DBC ranges, never wrap.
+ */
 uint8_t ecu_can_pack_valve_command(ecu_can_t *ecu, int32_t u_nA, uint8_t mode, uint8_t out[8]);
 
-/* Pack EcuStatus1: mode saturated to 0..3, xi1_raw (20 nm LSB) to -8388608..8388607, z4_raw
- * (0.004 m/s^3 LSB) to -524288..524287, E2E protect. Returns 8, or 0 for a NULL pointer. */
+/**
+ * @brief  Pack EcuStatus1.
+ * @param[in,out] ecu      instance (E2E transmit counter incremented).
+ * @param[in]     mode     saturated to 0..3.
+ * @param[in]     xi1_raw  20 nm LSB, saturated to -8388608..8388607.
+ * @param[in]     z4_raw   0.004 m/s^3 LSB, saturated to -524288..524287.
+ * @param[out]    out      8 bytes, E2E protected.
+ * @return 8, or 0 for a NULL pointer.
+ *
+ * <b>Scaling and overflow behaviour:</b> fields saturate to their DBC ranges, never wrap.
+ */
 uint8_t ecu_can_pack_status1(ecu_can_t *ecu, uint8_t mode, int32_t xi1_raw, int32_t z4_raw,
                              uint8_t out[8]);
 
-/* Pack EcuStatus2: w_opt_raw (1/16 rad/s LSB) saturated to 0..4095, k_raw (0.2 um LSB) to
- * 0..1048575, the rx fault counters from ecu->cnt saturated to 0..15 (rx_counter_errors =
- * repeated + wrong_sequence), E2E protect. Returns 8, or 0 for a NULL pointer. */
+/**
+ * @brief  Pack EcuStatus2.
+ * @param[in,out] ecu        instance (E2E transmit counter incremented).
+ * @param[in]     w_opt_raw  1/16 rad/s LSB, saturated to 0..4095.
+ * @param[in]     k_raw      0.2 um LSB, saturated to 0..1048575.
+ * @param[out]    out        8 bytes: also the rx fault counters of ecu->cnt saturated to
+ *                           0..15 (rx_counter_errors = repeated + wrong_sequence), E2E.
+ * @return 8, or 0 for a NULL pointer.
+ *
+ * <b>Scaling and overflow behaviour:</b> fields saturate to their DBC ranges, never wrap.
+ */
 uint8_t ecu_can_pack_status2(ecu_can_t *ecu, int32_t w_opt_raw, int32_t k_raw, uint8_t out[8]);
 
 #ifdef __cplusplus

@@ -1,11 +1,11 @@
 /*
  * test_ecu.c - plain-C tests of the ECU task (ecu.c, pabeso.c, dblf_cfbc.c, aseha_model.c)
- * and of the lean primitives of fx_extra.c, run under -fsanitize=undefined,address by
+ * and of the lean primitives of fixmath.c, run under -fsanitize=undefined,address by
  * `make -C firmware test` (the Makefile links every src/ object).
  *
- * 1. fx_extra error bounds against the C library in double precision (dense sweeps of the
+ * 1. fixmath error bounds against the C library in double precision (dense sweeps of the
  *    domains the firmware uses; the bounds are the ones derived in firmware/README.md);
- *    fxe_mul64x32 and fxe_sqrt_round exactly, against a 128-bit limb reference.
+ *    fx_mul64x32 and fx_sqrt_round exactly, against a 128-bit limb reference.
  * 2. Extreme but valid inputs (full-scale pressures, x_L = +-0.1 m, z4 at +-2047 m/s^3, the
  *    observer states at their limits, u at its limit): every output stays in its range, nothing
  *    wraps (UBSan would stop on any overflow), and the flags say what saturated.
@@ -26,26 +26,10 @@
 #include "aseha_model.h"
 #include "dblf_cfbc.h"
 #include "ecu.h"
-#include "fx_extra.h"
+#include "fixmath.h"
 #include "pabeso.h"
 
-static int g_passed = 0;
-static int g_failed = 0;
-
-static void check(int ok, const char *what, int line)
-{
-    if (ok != 0)
-    {
-        g_passed++;
-    }
-    else
-    {
-        g_failed++;
-        printf("FAIL line %d: %s\n", line, what);
-    }
-}
-
-#define CHECK(cond) check((cond) ? 1 : 0, #cond, __LINE__)
+#include "test_check.h"
 
 /* ---- deterministic generator (xorshift64*) ---- */
 static uint64_t g_rng = 0x9E3779B97F4A7C15ULL;
@@ -69,7 +53,7 @@ static double rndu(double lo, double hi)
     return lo + (hi - lo) * ((double)(rnd64() >> 11) / 9007199254740992.0);
 }
 
-/* ---- 1. fx_extra ---- */
+/* ---- 1. fixmath ---- */
 
 /* |a| * |b| as a 96-bit value in three 32-bit limbs (schoolbook), then round(. / 2^sh). */
 static int64_t ref_mul64x32(int64_t a, int32_t b, unsigned sh, int *sat)
@@ -133,32 +117,32 @@ static void test_mul64x32(void)
         const unsigned sh = (unsigned)(rnd64() % 64U);
         int sat = 0;
         const int64_t want = ref_mul64x32(a, b, sh, &sat);
-        const int64_t got = fxe_mul64x32(a, b, sh);
+        const int64_t got = fx_mul64x32(a, b, sh);
         if (got != want)
         {
             bad++;
         }
     }
     CHECK(bad == 0);
-    CHECK(fxe_mul64x32(INT64_MIN, INT32_MIN, 0U) == INT64_MAX);  /* 2^94: saturates */
-    CHECK(fxe_mul64x32(INT64_MIN, 1, 0U) == -INT64_MAX);         /* |INT64_MIN| saturates */
-    CHECK(fxe_mul64x32(-3, 1, 1U) == -2);                         /* ties away from zero */
-    CHECK(fxe_mul64x32(3, 1, 1U) == 2);
-    CHECK(fxe_mul64x32(1, 1, 63U) == 0);
+    CHECK(fx_mul64x32(INT64_MIN, INT32_MIN, 0U) == INT64_MAX); /* 2^94: saturates */
+    CHECK(fx_mul64x32(INT64_MIN, 1, 0U) == -INT64_MAX);        /* |INT64_MIN| saturates */
+    CHECK(fx_mul64x32(-3, 1, 1U) == -2);                       /* ties away from zero */
+    CHECK(fx_mul64x32(3, 1, 1U) == 2);
+    CHECK(fx_mul64x32(1, 1, 63U) == 0);
 }
 
 static void test_rsr_and_sat(void)
 {
-    CHECK(fxe_rsr64(3, 1U) == 2);      /* 1.5 -> 2 */
-    CHECK(fxe_rsr64(-3, 1U) == -1);    /* -1.5 -> -1 (ties up) */
-    CHECK(fxe_rsr64(-5, 2U) == -1);    /* -1.25 -> -1 */
-    CHECK(fxe_rsr64(((int64_t)1 << 62) - 1, 62U) == 1);
-    CHECK(fxe_rsr64(-((int64_t)1 << 62) + 1, 62U) == -1);
-    CHECK(fxe_sat32((int64_t)INT32_MAX + 1) == INT32_MAX);
-    CHECK(fxe_sat32((int64_t)INT32_MIN - 1) == INT32_MIN);
-    CHECK(fxe_sat32(INT64_MAX) == INT32_MAX);
-    CHECK(fxe_sat32(INT64_MIN) == INT32_MIN);
-    CHECK(fxe_sat32(-7) == -7);
+    CHECK(fx_rsr64(3, 1U) == 2);   /* 1.5 -> 2 */
+    CHECK(fx_rsr64(-3, 1U) == -1); /* -1.5 -> -1 (ties up) */
+    CHECK(fx_rsr64(-5, 2U) == -1); /* -1.25 -> -1 */
+    CHECK(fx_rsr64(((int64_t)1 << 62) - 1, 62U) == 1);
+    CHECK(fx_rsr64(-((int64_t)1 << 62) + 1, 62U) == -1);
+    CHECK(fx_sat32((int64_t)INT32_MAX + 1) == INT32_MAX);
+    CHECK(fx_sat32((int64_t)INT32_MIN - 1) == INT32_MIN);
+    CHECK(fx_sat32(INT64_MAX) == INT32_MAX);
+    CHECK(fx_sat32(INT64_MIN) == INT32_MIN);
+    CHECK(fx_sat32(-7) == -7);
     {
         /* error feedback: the sum of 1000 increments of 1/3 LSB is exact to 0.5 LSB */
         int32_t res = 0;
@@ -166,7 +150,7 @@ static void test_rsr_and_sat(void)
         int i;
         for (i = 0; i < 1000; i++)
         {
-            z += fxe_q_ef(((int64_t)1 << 16) / 3, &res, 16U);
+            z += fx_q_ef(((int64_t)1 << 16) / 3, &res, 16U);
         }
         CHECK(z == 333);
     }
@@ -180,10 +164,11 @@ static void test_sqrt(void)
     for (k = 0; k < 100000; k++)
     {
         const uint64_t n = rnd64() >> (2U + (unsigned)(rnd64() % 62U));
-        const uint64_t r = fxe_sqrt_round(n);
-        const uint64_t r2 = fxe_sqrt_round_seeded(n, &seed);
+        const uint64_t r = fx_sqrt_round(n);
+        const uint64_t r2 = fx_sqrt_round_seeded(n, &seed);
         /* round(sqrt n) = r  <=>  (2r - 1)^2 <= 4n < (2r + 1)^2 (ties cannot occur) */
-        const int ok = (r == r2) && ((r == 0U) ? (n == 0U) : ((2U * r - 1U) * (2U * r - 1U) <= 4U * n))
+        const int ok = (r == r2)
+                       && ((r == 0U) ? (n == 0U) : ((2U * r - 1U) * (2U * r - 1U) <= 4U * n))
                        && (4U * n < (2U * r + 1U) * (2U * r + 1U));
         if (!ok)
         {
@@ -195,18 +180,18 @@ static void test_sqrt(void)
         }
     }
     CHECK(bad == 0);
-    CHECK(fxe_sqrt_round(0U) == 0U);
-    CHECK(fxe_sqrt_round(1U) == 1U);
-    CHECK(fxe_sqrt_round(2U) == 1U);
-    CHECK(fxe_sqrt_round(3U) == 2U);
-    CHECK(fxe_sqrt_round(UINT64_MAX) == 2147483648U); /* clamped to 2^62 - 1 */
+    CHECK(fx_sqrt_round(0U) == 0U);
+    CHECK(fx_sqrt_round(1U) == 1U);
+    CHECK(fx_sqrt_round(2U) == 1U);
+    CHECK(fx_sqrt_round(3U) == 2U);
+    CHECK(fx_sqrt_round(UINT64_MAX) == 2147483648U); /* clamped to 2^62 - 1 */
     /* the valve flow range: dP in [0, 2^25) Pa in Q36 */
     {
         uint64_t dp;
         for (dp = 0U; dp < (1U << 25); dp += 997U)
         {
             const double want = sqrt((double)dp) * 262144.0;
-            if (fabs((double)fxe_sqrt_round(dp << 36) - want) > 0.5 + 1e-6)
+            if (fabs((double)fx_sqrt_round(dp << 36) - want) > 0.5 + 1e-6)
             {
                 bad++;
             }
@@ -223,35 +208,35 @@ static void test_cos2(void)
     {
         const double x = ldexp((double)th, -29);
         const double c = cos(x);
-        const double e = fabs((double)fxe_cos2_q30(th) - ldexp(c * c, 30));
+        const double e = fabs((double)fx_cos2_q30(th) - ldexp(c * c, 30));
         if (e > worst)
         {
             worst = e;
         }
     }
-    printf("  fxe_cos2_q30: max error %.3f LSB of Q30 on [0, 1.5]\n", worst);
+    printf("  fx_cos2_q30: max error %.3f LSB of Q30 on [0, 1.5]\n", worst);
     CHECK(worst <= 7.0);
-    CHECK(fxe_cos2_q30(0) == FXE_ONE_Q30);
-    CHECK(fxe_cos2_q30(-5) == FXE_ONE_Q30);                             /* clamped to 0 */
-    CHECK(fxe_cos2_q30(INT32_MAX) == fxe_cos2_q30(805306368));          /* clamped to 1.5 */
+    CHECK(fx_cos2_q30(0) == FX_ONE_Q30);
+    CHECK(fx_cos2_q30(-5) == FX_ONE_Q30);                    /* clamped to 0 */
+    CHECK(fx_cos2_q30(INT32_MAX) == fx_cos2_q30(805306368)); /* clamped to 1.5 */
 }
 
 static void test_tanh(void)
 {
     double worst = 0.0;
     int32_t x;
-    for (x = 0; x < 2113929216; x += 4099)  /* [0, 15.75) in Q27 */
+    for (x = 0; x < 2113929216; x += 4099) /* [0, 15.75) in Q27 */
     {
-        const double e = fabs((double)fxe_tanh_q30(x) - ldexp(tanh(ldexp((double)x, -27)), 30));
+        const double e = fabs((double)fx_tanh_q30(x) - ldexp(tanh(ldexp((double)x, -27)), 30));
         if (e > worst)
         {
             worst = e;
         }
     }
-    printf("  fxe_tanh_q30: max error %.3f LSB of Q30 on [0, 16)\n", worst);
+    printf("  fx_tanh_q30: max error %.3f LSB of Q30 on [0, 16)\n", worst);
     CHECK(worst <= 6.0);
-    CHECK(fxe_tanh_q30(-100) == 0);
-    CHECK(fxe_tanh_q30(INT32_MAX) == FXE_ONE_Q30);
+    CHECK(fx_tanh_q30(-100) == 0);
+    CHECK(fx_tanh_q30(INT32_MAX) == FX_ONE_Q30);
 }
 
 static void test_atan(void)
@@ -263,17 +248,17 @@ static void test_atan(void)
         /* t in [0, 2^14) with a log-uniform spread */
         const double t = exp(rndu(-25.0, 9.7));
         const int64_t tq = (int64_t)llround(ldexp(t, 40));
-        const double e = fabs((double)fxe_atan_q30(tq) - ldexp(atan(ldexp((double)tq, -40)), 30));
+        const double e = fabs((double)fx_atan_q30(tq) - ldexp(atan(ldexp((double)tq, -40)), 30));
         if (e > worst)
         {
             worst = e;
         }
     }
-    printf("  fxe_atan_q30: max error %.3f LSB of Q30\n", worst);
+    printf("  fx_atan_q30: max error %.3f LSB of Q30\n", worst);
     CHECK(worst <= 6.0);
-    CHECK(fxe_atan_q30(0) == 0);
-    CHECK(fxe_atan_q30(-1) == 0);
-    CHECK(fxe_atan_q30(INT64_MAX) <= FXE_HALF_PI_Q30);
+    CHECK(fx_atan_q30(0) == 0);
+    CHECK(fx_atan_q30(-1) == 0);
+    CHECK(fx_atan_q30(INT64_MAX) <= FX_HALF_PI_Q30);
 }
 
 /* ---- 2-4. the ECU task ---- */
@@ -294,8 +279,9 @@ static ecu_in_t nominal_input(uint32_t tick)
 
 static int out_in_range(const ecu_out_t *o, const aseha_config_t *cfg)
 {
-    return (o->u_nA >= -cfg->ctl.u_max_nA) && (o->u_nA <= cfg->ctl.u_max_nA) && (o->k >= cfg->ctl.k_min)
-           && (o->w >= cfg->obs.w_min) && (o->w <= cfg->obs.w_max) && (o->mode <= ECU_MODE_FAULT);
+    return (o->u_nA >= -cfg->ctl.u_max_nA) && (o->u_nA <= cfg->ctl.u_max_nA)
+           && (o->k >= cfg->ctl.k_min) && (o->w >= cfg->obs.w_min) && (o->w <= cfg->obs.w_max)
+           && (o->mode <= ECU_MODE_FAULT);
 }
 
 /* Two ECUs in the same state, stepped with inputs a and b: identical outputs? */
@@ -312,7 +298,8 @@ static int same_step(const ecu_in_t *a, const ecu_in_t *b, ecu_out_t *oa)
     ecu_step(&e1, a, oa);
     ecu_step(&e2, b, &ob);
     return (oa->u_nA == ob.u_nA) && (oa->k == ob.k) && (oa->xi1 == ob.xi1) && (oa->z[0] == ob.z[0])
-           && (oa->w == ob.w) && (oa->P_L == ob.P_L) && (memcmp(&e1.obs.z, &e2.obs.z, sizeof e1.obs.z) == 0);
+           && (oa->w == ob.w) && (oa->P_L == ob.P_L)
+           && (memcmp(&e1.obs.z, &e2.obs.z, sizeof e1.obs.z) == 0);
 }
 
 static void test_out_of_range_saturates_and_flags(void)
@@ -397,12 +384,14 @@ static void test_extreme_valid_inputs(void)
                         in.x_L_nm = xs[ix];
                         in.p_p_pa = ps[ip];
                         in.p_r_pa = ps[ir];
-                        in.x_d = (k % 2U) ? INT32_MAX : INT32_MIN;  /* +-1 m reference */
+                        in.x_d = (k % 2U) ? INT32_MAX : INT32_MIN; /* +-1 m reference */
                         in.v_d = (k % 3U) ? INT32_MAX : INT32_MIN;
                         ecu_step(&e, &in, &o);
-                        ok = ok && out_in_range(&o, cfg)
-                             && ((o.flags & (ASEHA_F_XL_RANGE | ASEHA_F_PP_RANGE | ASEHA_F_PR_RANGE)) == 0U)
-                             && (o.mode == ECU_MODE_RUN);
+                        ok =
+                            ok && out_in_range(&o, cfg)
+                            && ((o.flags & (ASEHA_F_XL_RANGE | ASEHA_F_PP_RANGE | ASEHA_F_PR_RANGE))
+                                == 0U)
+                            && (o.mode == ECU_MODE_RUN);
                         u_sat_seen = u_sat_seen || ((o.flags & ASEHA_F_U_SAT) != 0U);
                     }
                 }
@@ -424,7 +413,7 @@ static void test_gamma_zero_and_barrier(void)
     ecu_reset(&e, z0);
     in.p_p_pa = aseha_config_default.model.P_s;
     in.p_r_pa = 0;
-    in.x_d = -ecu_x_nm_to_q31(57000000);  /* xi1 = 5.7 cm, k(0) = 5.8 cm: theta = 1.517 */
+    in.x_d = -ecu_x_nm_to_q31(57000000); /* xi1 = 5.7 cm, k(0) = 5.8 cm: theta = 1.517 */
     in.x_L_nm = 0;
     ecu_step(&e, &in, &o);
     CHECK((o.flags & ASEHA_F_BARRIER) != 0U);
@@ -466,8 +455,8 @@ static void test_tick_gap(void)
             ecu_in_t in2 = nominal_input(k);
             ecu_step(&f, &in2, &p);
         }
-        printf("  exp(-lambda_c t) at tick 1010: per-tick %ld, recomputed %ld (Q30)\n", (long)f.ctl.E,
-               (long)e.ctl.E);
+        printf("  exp(-lambda_c t) at tick 1010: per-tick %ld, recomputed %ld (Q30)\n",
+               (long)f.ctl.E, (long)e.ctl.E);
         /* the recomputation takes its argument in Q16: relative error <= 2^-17 (+ 0.51 LSB) */
         CHECK(fabs((double)(f.ctl.E - e.ctl.E)) <= ldexp((double)f.ctl.E, -17) + 2.0);
     }
@@ -547,6 +536,5 @@ int main(void)
     test_random_soak();
     test_wrong_config_version_faults();
     test_abi_sizes();
-    printf("ecu: %d passed, %d failed\n", g_passed, g_failed);
-    return (g_failed == 0) ? 0 : 1;
+    return check_summary("ecu");
 }
