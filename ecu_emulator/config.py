@@ -72,6 +72,13 @@ class ControllerParams:
 @dataclass(frozen=True, slots=True)
 class EcuParams:
     T: float = 1e-3  # s, ECU sample period
+    # Delay compensation and degraded modes (docs/delay-compensation.md)
+    delay_comp: bool = True  # predict across the measured sampling-to-actuation delay
+    d0_us: int = 500  # us, delay assumed until the plant's echo has measured one
+    fast_pole: float = 300.0  # rad/s, triple error pole of the delay compensator's estimator
+    n_fault: int = 20  # missed slots (bridged in DEGRADED) before FAULT
+    m_recover: int = 20  # consecutive samples in FAULT before RUN again
+    u_safe: float = 0.0  # A, the valve command in FAULT (0: closed centre, the valve holds the piston)
 
 
 @dataclass(frozen=True, slots=True)
@@ -115,6 +122,10 @@ def _coerce(section: str, key: str, value: Any, current: Any) -> Any:
     if isinstance(current, bool):
         if not isinstance(value, bool):
             raise ConfigError(f"{where}: expected true/false, got {value!r}")
+        return value
+    if isinstance(current, int):
+        if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+            raise ConfigError(f"{where}: expected a whole number >= 0, got {value!r}")
         return value
     if isinstance(current, float):
         if isinstance(value, bool) or not isinstance(value, int | float):

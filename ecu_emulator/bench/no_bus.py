@@ -7,6 +7,8 @@ observer, controller, observer propagation) on the measurement, and apply u_k to
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import math
 import time
 from collections.abc import Callable
@@ -15,6 +17,7 @@ from ecu_emulator.bench.common import RunResult, initial_state, reference, true_
 from ecu_emulator.bench.trace_rows import new_row, set_ecu, to_trace
 from ecu_emulator.config import ParamSet
 from ecu_emulator.ecu.factory import make_ecu
+from ecu_emulator.ecu.interface import Echo, TaskInput
 from ecu_emulator.report.metrics import compute
 from ecu_emulator.scenario import Scenario
 from plant_sim.params import PlantParams
@@ -37,6 +40,11 @@ def run_closed_loop(
     s0 = initial_state(sc)
     plant.set_state(s0)
     sensors = Sensors(sc.sensors, seed=sc.seed)
+    # Ideal sampling: each command acts from its own sample on, for one period. The ECU is told so
+    # by the echo (the previous slot's command, in effect for exactly one period) and assumes no
+    # delay before the first echo, so it runs the paper's algorithm with nothing to compensate.
+    ps = replace(ps, ecu=replace(ps.ecu, d0_us=0))
+    T_us = round(T * 1e6)
     ecu = make_ecu(backend, ps, observer, controller)
     model = ThirdOrderModel(PlantParams())  # the ECU's nominal model: d_ext is what it must estimate
     # The ECU starts its estimate at the first measured position, on the reference's velocity and
@@ -54,7 +62,8 @@ def run_closed_loop(
         s = plant.s
         meas = sensors.sample(s[0], s[2], s[3])
         ref = reference(sc, t)
-        out = ecu.step(t, ref, meas)
+        echo = Echo(k - 1, T_us) if k > 0 else None
+        out = ecu.task(TaskInput(k, ref, k * T_us, meas, echo))
         try:
             plant.advance(out.u, T, sub)
         except PlantLimitError as exc:

@@ -2,9 +2,13 @@
 (``EcuAlgorithm``) and the ECU's CAN layer (``CanLayer``), with the values they exchange. No
 backend is imported here; ``ecu.factory`` picks one.
 
-The task: at tick k it takes the time, the reference and the measurement, and returns the valve
-command u_k with the signals the ECU reports. Internally (both backends): eq. 6 model terms from the
-measurement, observer estimate z_k, controller, then the observer propagates with u_k.
+The task: at each release it takes a ``TaskInput`` (the sample slot k, the sample of that slot or
+none, the reference at the slot's sampling instant, the release time and the plant's echo of the
+command in effect at that instant) and returns the valve command with the signals the ECU reports.
+Both backends run the same algorithm (docs/delay-compensation.md): the observers advance to the
+slot with the commands actually applied, the state is predicted across the measured delay to the
+instant the new command takes effect, the controller acts on that prediction, and a mode machine
+bridges missing samples (DEGRADED) and falls back to a safe command (FAULT).
 
 The CAN layer: receive checks into a mailbox, staleness, and the packing of the frames the ECU
 sends. Receive checks, each counted in ``RxCounters``: unknown id, DLC, E2E (CRC, frozen or skipped
@@ -18,7 +22,10 @@ from __future__ import annotations
 from dataclasses import dataclass, fields
 from typing import Protocol
 
+from ecu_emulator.canbus.codec import EcuMode
 from plant_sim.sensors import Measurement
+
+__all__ = ["EcuMode"]
 
 FAULT_SATURATION = 15  # the rx_* fault fields of EcuStatus2 are 4 bits wide
 
@@ -34,16 +41,37 @@ class Reference:
 
 
 @dataclass(frozen=True, slots=True)
+class Echo:
+    """What a sample says of the valve command in effect at its sampling instant."""
+
+    src: int  # the slot that command was computed for (unwrapped)
+    age_us: int | None  # how long it had been in effect, us (None: unknown)
+
+
+@dataclass(frozen=True, slots=True)
+class TaskInput:
+    """One release of the ECU task."""
+
+    k: int  # sample slot (s_k = k T on the plant's sampling grid)
+    ref: Reference  # the reference at s_k
+    r_us: int  # release time on the ECU's own clock, us
+    meas: Measurement | None = None  # the sample of slot k; None: the slot is bridged
+    echo: Echo | None = None
+
+
+@dataclass(frozen=True, slots=True)
 class EcuOutput:
-    u: float  # A, applied command
-    k: float  # m, barrier boundary (inf without one)
-    xi1: float  # m
+    u: float  # A, commanded
+    k: float  # m, barrier boundary (inf without one, NaN in FAULT)
+    xi1: float  # m, measured (or predicted) position minus reference, at the prediction instant
     clamped: bool  # barrier guard active
     saturated: bool  # current limit active
-    z: tuple[float, float, float, float]  # estimate used this tick (before propagation)
+    z: tuple[float, float, float, float]  # the ESO's estimate at the slot's sampling instant
     w: float  # rad/s, bandwidth used
     w_d: float  # rad/s, desired bandwidth
     P_L: float  # Pa
+    mode: int = 1  # EcuMode
+    horizon_us: int = 0  # predicted sampling-to-actuation delay the command was computed for
 
 
 class EcuAlgorithm(Protocol):
@@ -52,7 +80,7 @@ class EcuAlgorithm(Protocol):
 
     def reset(self, z0: tuple[float, float, float, float]) -> None: ...
 
-    def step(self, t: float, ref: Reference, meas: Measurement) -> EcuOutput: ...
+    def task(self, inp: TaskInput) -> EcuOutput: ...
 
 
 @dataclass(frozen=True, slots=True)
@@ -60,6 +88,8 @@ class Sample:
     meas: Measurement
     counter: int  # alive counter of the PlantSensors frame
     arrival_us: int
+    cmd_counter: int = 0  # PlantSensors.CmdCounter: SensorCounter of the command in effect
+    cmd_age_us: int | None = None  # PlantSensors.CmdAge in us (None: unknown or no command yet)
 
 
 @dataclass(slots=True)

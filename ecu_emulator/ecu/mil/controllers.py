@@ -23,11 +23,12 @@ HALF_PI = 0.5 * math.pi
 
 @dataclass(frozen=True, slots=True)
 class ControlInput:
-    t: float
-    ref: Reference
-    meas: Measurement
+    t: float  # s, the sampling instant s_k of the slot
+    ref: Reference  # at t + h
+    meas: Measurement  # x_L measured at t, or predicted at t + h
     terms: ModelTerms
     est: Estimate
+    h: float = 0.0  # s, prediction horizon: the command takes effect at t + h
 
 
 @dataclass(frozen=True, slots=True)
@@ -44,6 +45,8 @@ class Controller(Protocol):
     name: str
 
     def reset(self) -> None: ...
+
+    def restart_barrier(self, t: float, xi1_abs: float) -> None: ...
 
     def step(self, ci: ControlInput) -> ControlOutput: ...
 
@@ -91,16 +94,28 @@ class DBLFCFBC:
 
     def reset(self) -> None:
         cp, T = self.cp, self.T
+        self.k0, self.t0 = cp.k0, 0.0  # eq. 12's k0 and the start of its decay (restart_barrier)
         self.f1 = CommandFilter(cp.zeta1, cp.wn1, T, cp.filter_disc)
         self.f2 = CommandFilter(cp.zeta2, cp.wn2, T, cp.filter_disc)
         self.c1 = Compensator(cp.rho1, T, cp.filter_disc)
         self.c2 = Compensator(cp.rho2, T, cp.filter_disc)
 
-    def boundary(self, t: float, z4: float, z4_rate: float) -> tuple[float, float]:
+    def restart_barrier(self, t: float, xi1_abs: float) -> None:
+        """Restart eq. 12 at t around the current error (after FAULT: the reference moved on
+        while the valve was safe-stated): k0 becomes max(k0, 2 |xi1|), its decay starts at t, so
+        that theta = pi xi1^2 / (2 k^2) <= pi/8 at the restart and the constraint holds from then on."""
+        self.k0 = max(self.cp.k0, 2.0 * xi1_abs)
+        self.t0 = t
+
+    def boundary(self, t: float, z4: float, z4_rate: float, h: float = 0.0) -> tuple[float, float]:
+        """k and k' of eq. 12 at t + h; exp(-lambda_c (t + h)) is taken as exp(-lambda_c t)
+        (1 - lambda_c h), as the firmware computes it."""
         cp = self.cp
         if not self.adaptive:
             return cp.k_fixed, 0.0
-        decay = cp.k0 * math.exp(-cp.lambda_c * t)
+        decay = self.k0 * math.exp(-cp.lambda_c * (t - self.t0))
+        if h != 0.0:
+            decay *= 1.0 - cp.lambda_c * h
         sgn = 1.0 if z4 > 0.0 else (-1.0 if z4 < 0.0 else 0.0)
         return decay + cp.mu_c * abs(z4) + cp.k_inf, -cp.lambda_c * decay + cp.mu_c * sgn * z4_rate
 
@@ -111,7 +126,7 @@ class DBLFCFBC:
         _g1, g2, g3, g4 = est.gains
         e1 = est.e1
         xi1 = ci.meas.x_L - ref.x
-        k, k_rate = self.boundary(ci.t, z4, g4 * e1)
+        k, k_rate = self.boundary(ci.t, z4, g4 * e1, ci.h)
         theta = HALF_PI * xi1 * xi1 / (k * k)
         clamped = theta > cp.theta_max
         if clamped:
@@ -177,6 +192,9 @@ class CNISMC:
 
     def reset(self) -> None:
         self.zeta = 0.0
+
+    def restart_barrier(self, t: float, xi1_abs: float) -> None:
+        """CNISMC has no barrier."""
 
     def step(self, ci: ControlInput) -> ControlOutput:
         cp = self.cp

@@ -135,11 +135,29 @@ class _ESO:
         return est
 
     def propagate(self, u: float) -> None:
+        """One period with u held (ideal sampling: the command acts from the sample on)."""
         if self._held is None:
             raise RuntimeError("propagate() before estimate()")
+        t = self._held[1]
+        self.advance(t.gamma(u) * u + t.d_phy)
+
+    def bridge(self) -> Estimate:
+        """No sample for this slot: the last terms and bandwidth are kept, the innovation is 0."""
+        if self._held is None:
+            raise RuntimeError("bridge() before estimate()")
+        x, t, last = self._held
+        est = Estimate(self.z, 0.0, last.w, last.w_d, last.gains, last.P_L)
+        self._held = (x, t, est)
+        return est
+
+    def advance(self, b: float, held: bool = True) -> None:
+        """One period of eq. 10 with the effective input b = gamma_u u + d_phy (the applied command,
+        averaged over the period), the terms and gains of the last estimate, and its innovation
+        (``held``) or none (a period after a missing sample)."""
+        if self._held is None:
+            raise RuntimeError("advance() before estimate()")
         _, t, est = self._held
-        b = t.gamma(u) * u + t.d_phy
-        al, be, g, h, e = t.alpha_h, t.beta_h, est.gains, self.T, est.e1
+        al, be, g, h, e = t.alpha_h, t.beta_h, est.gains, self.T, (est.e1 if held else 0.0)
         z1, z2, z3, z4 = self.z
         k1 = _rhs(z2, z3, z4, e, b, al, be, g)
         h2 = 0.5 * h
@@ -153,7 +171,6 @@ class _ESO:
             z3 + h6 * (k1[2] + 2.0 * (k2[2] + k3[2]) + k4[2]),
             z4 + h6 * (k1[3] + 2.0 * (k2[3] + k3[3]) + k4[3]),
         )
-        self._held = None
 
 
 class SESO(_ESO):

@@ -1,33 +1,176 @@
-"""``MilEcu``: the float64 reference of the ECU task behind ``EcuAlgorithm``."""
+"""``MilEcu``: the float64 reference of the ECU task behind ``EcuAlgorithm``.
+
+One release of the task (``task(TaskInput)``), in this order, the firmware's ``ecu_step`` doing
+the same in fixed point (docs/delay-compensation.md):
+
+1. the sample's echo measures the actuation delay of the command it names; the commands not yet
+   applied are re-predicted (``timing.CommandHistory``);
+2. the ESO and the delay compensator's estimator advance from the previous slot to this one with
+   the input actually applied in between (time-weighted over the commands that took effect);
+3. the measurement of this slot (or none: the slot is bridged) gives the ESO's innovation,
+   bandwidth and model terms, and the estimator's innovation;
+4. the horizon H = predicted delay of the command computed now; for H > 0 the estimator's state
+   is predicted across it with the commands already sent, and the controller acts at s_k + H on
+   that prediction (the reference extrapolated to it); for H = 0 (ideal sampling) the controller
+   acts on the ESO's estimate at s_k, as in the paper;
+5. the mode machine: RUN, DEGRADED while slots are bridged, FAULT (the safe command) after N
+   missed slots, back to RUN after M consecutive samples with the controller restarted and the
+   barrier restarted around the current error.
+"""
 
 from __future__ import annotations
 
+import math
+
 from ecu_emulator.config import ParamSet
-from ecu_emulator.ecu.interface import EcuOutput, Reference
+from ecu_emulator.ecu.interface import EcuMode, EcuOutput, Reference, TaskInput
+from ecu_emulator.ecu.mil import fast_estimator as fe
 from ecu_emulator.ecu.mil.controllers import ControlInput, make_controller
-from ecu_emulator.ecu.mil.observers import make_observer
+from ecu_emulator.ecu.mil.observers import Estimate, gains, make_observer
+from ecu_emulator.ecu.mil.timing import CommandHistory
 from plant_sim.params import PlantParams
 from plant_sim.sensors import Measurement
-from plant_sim.third_order import ThirdOrderModel
+from plant_sim.third_order import ModelTerms, ThirdOrderModel
+
+Z = tuple[float, float, float, float]
+
+
+def extrapolate(r: Reference, h: float) -> Reference:
+    """The reference h seconds after the sample (third-order Taylor from x_d ... j_d)."""
+    return Reference(
+        r.x + h * (r.v + h * (r.a / 2.0 + h * r.j / 6.0)),
+        r.v + h * (r.a + h * r.j / 2.0),
+        r.a + h * r.j,
+        r.j,
+    )
 
 
 class MilEcu:
     """The float64 reference of the ECU task."""
 
     def __init__(self, ps: ParamSet, observer: str, controller: str, nominal: PlantParams | None = None) -> None:
+        self.ps = ps
         self.model = ThirdOrderModel((nominal or PlantParams()).with_(leakage="remark2"))
         self.obs = make_observer(observer, ps.observer, self.model.p, ps.ecu.T)
         self.ctl = make_controller(controller, ps.controller, ps.ecu.T)
         self.observer = self.obs.name
         self.controller = self.ctl.name
+        e = ps.ecu
+        self.T_us = round(e.T * 1e6)
+        self.hist = CommandHistory(self.T_us, e.d0_us, e.delay_comp)
+        self.reset((0.0, 0.0, 0.0, 0.0))
 
-    def reset(self, z0: tuple[float, float, float, float]) -> None:
+    def reset(self, z0: Z) -> None:
         self.obs.reset(z0)
         self.ctl.reset()
+        self.hist.cmds.clear()
+        self.xf: fe.Vec3 = (z0[0], z0[1], z0[2])
+        self.eps = 0.0
+        self.k_last: int | None = None
+        self.terms: ModelTerms | None = None
+        self.mode = EcuMode.INIT
+        self.misses = 0
+        self.good = 0
+        self.restart = False
 
-    def step(self, t: float, ref: Reference, meas: Measurement) -> EcuOutput:
-        terms = self.model.terms(meas.x_L, meas.P_p, meas.P_r)
-        est = self.obs.estimate(meas, terms)
-        out = self.ctl.step(ControlInput(t, ref, meas, terms, est))
-        self.obs.propagate(out.u)
-        return EcuOutput(out.u, out.k, out.xi1, out.barrier_clamped, out.saturated, est.z, est.w, est.w_d, est.P_L)
+    # -- pieces ----------------------------------------------------------------------------------
+    def _b(self, k: int, t0: int, t1: int, terms: ModelTerms) -> float:
+        """gamma_u u + d_phy averaged over [t0, t1] (us from s_k) of the applied command."""
+        segs = self.hist.segments(k, t0, t1)
+        if len(segs) == 1:
+            u = segs[0][1]
+            return terms.gamma(u) * u + terms.d_phy
+        return sum(n * terms.gamma(u) * u for n, u in segs) / (t1 - t0) + terms.d_phy
+
+    def _time_update(self, k: int) -> None:
+        """ESO and estimator from the last slot to slot k, one period at a time."""
+        assert self.k_last is not None and self.terms is not None
+        T = self.T_us
+        p = self.ps.ecu.fast_pole
+        for j in range(self.k_last, k):
+            t0 = (j - k) * T
+            b = self._b(k, t0, t0 + T, self.terms)
+            z4 = self.obs.z[3]
+            self.obs.advance(b, held=(j == self.k_last))
+            g = fe.gains(self.terms.alpha_h, self.terms.beta_h, p)
+            eps = self.eps if j == self.k_last else 0.0
+            self.xf = fe.rk4_step(self.xf, eps, b + z4, self.terms.alpha_h, self.terms.beta_h, g, self.ps.ecu.T)
+
+    def _predict(self, k: int, H: int, terms: ModelTerms) -> fe.Vec3:
+        """The estimator's state at s_k + H: ceil(H / T) RK4 sub-steps, the innovation held on the
+        sub-steps that start within the first period, the commands already sent as input."""
+        T = self.T_us
+        n = -(-H // T)
+        g = fe.gains(terms.alpha_h, terms.beta_h, self.ps.ecu.fast_pole)
+        z4 = self.obs.z[3]
+        x = self.xf
+        for i in range(n):
+            t0, t1 = (i * H) // n, ((i + 1) * H) // n
+            eps = self.eps if t0 < T else 0.0
+            b = self._b(k, t0, t1, terms)
+            x = fe.rk4_step(x, eps, b + z4, terms.alpha_h, terms.beta_h, g, (t1 - t0) * 1e-6)
+        return x
+
+    def _modes(self, good: bool) -> None:
+        e = self.ps.ecu
+        if good:
+            self.misses = 0
+            self.good += 1
+            if self.mode != EcuMode.FAULT:
+                self.mode = EcuMode.RUN
+            elif self.good >= e.m_recover:
+                self.mode = EcuMode.RUN
+                self.restart = True
+        else:
+            self.good = 0
+            self.misses += 1
+            if self.mode != EcuMode.FAULT:
+                self.mode = EcuMode.FAULT if self.misses >= e.n_fault else EcuMode.DEGRADED
+
+    # -- the task --------------------------------------------------------------------------------
+    def task(self, inp: TaskInput) -> EcuOutput:
+        k = inp.k
+        hist = self.hist
+        if inp.echo is not None:
+            hist.note_echo(k, inp.echo.src, inp.echo.age_us)
+        if self.k_last is not None:
+            self._time_update(k)
+        self.k_last = k
+        m = inp.meas
+        if m is not None:
+            terms = self.model.terms(m.x_L, m.P_p, m.P_r)
+            est = self.obs.estimate(m, terms)
+            self.eps = m.x_L - self.xf[0]
+            self.terms = terms
+        else:
+            if self.terms is None:
+                raise RuntimeError("the first release of the ECU task needs a sample")
+            terms = self.terms
+            est = self.obs.bridge()
+            self.eps = 0.0
+        self._modes(m is not None)
+        H = hist.dhat(k, inp.r_us)
+        h = H * 1e-6
+        ref = extrapolate(inp.ref, h) if H > 0 else inp.ref
+        if H > 0:
+            xp = self._predict(k, H, terms)
+            z: Z = (xp[0], xp[1], xp[2], est.z[3])
+            y = xp[0]
+        else:
+            z = est.z
+            y = m.x_L if m is not None else est.z[0]
+        if self.mode == EcuMode.FAULT:
+            u, u_k, clamped, sat = self.ps.ecu.u_safe, math.nan, False, False
+        else:
+            if self.restart:
+                self.ctl.reset()
+                self.ctl.restart_barrier(k * self.ps.ecu.T, abs(y - ref.x))
+                self.restart = False
+            ce = Estimate(z, est.e1, est.w, est.w_d, est.gains, est.P_L)
+            co = self.ctl.step(ControlInput(k * self.ps.ecu.T, ref, Measurement(y, 0.0, 0.0), terms, ce, h))
+            u, u_k, clamped, sat = co.u, co.k, co.barrier_clamped, co.saturated
+        hist.add(k, u, inp.r_us, H)
+        return EcuOutput(u, u_k, y - ref.x, clamped, sat, est.z, est.w, est.w_d, est.P_L, int(self.mode), H)
+
+
+__all__ = ["MilEcu", "gains"]

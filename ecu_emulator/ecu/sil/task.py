@@ -20,7 +20,7 @@ import math
 from typing import Any
 
 from ecu_emulator.config import ParamSet
-from ecu_emulator.ecu.interface import EcuOutput, Reference
+from ecu_emulator.ecu.interface import EcuOutput, Reference, TaskInput
 from ecu_emulator.ecu.sil.ffi import Firmware, load_firmware
 from ecu_emulator.ecu.sil.fw_config import CONTROLLERS, LAWS, build_config
 from plant_sim.params import PlantParams
@@ -130,6 +130,12 @@ class SilEcu:
     def step(self, t: float, ref: Reference, meas: Measurement) -> EcuOutput:
         self.quantize_inputs(t, ref, meas)
         self.fw.lib.ecu_step(self.ecu, self.inp, self.out)
+        return self.output()
+
+    def task(self, inp: TaskInput) -> EcuOutput:
+        # the firmware does not yet take the slot timing: it computes on the sample as if undelayed
+        if inp.meas is not None:
+            return self.step(inp.k * self.T, inp.ref, inp.meas)
         return self.output()
 
     def output(self) -> EcuOutput:
