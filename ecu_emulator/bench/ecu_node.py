@@ -1,15 +1,31 @@
 """The virtual ECU's CAN node: the ECU's CAN layer (mailbox of the latest valid ``PlantSensors``,
 receive checks, staleness; an ``ecu.interface.CanLayer``), the periodic task (an
-``ecu.interface.EcuAlgorithm``: SIL or MIL) released by the sensor frame's arrival or by its own
-timer, and the ``ValveCommand`` / ``EcuStatus1/2`` it sends.
+``ecu.interface.EcuAlgorithm``: SIL or MIL) and the ``ValveCommand`` / ``EcuStatus1/2`` it sends.
+This is the glue an integrator writes around the firmware on a target: it decides when the task
+runs and tells it which sample slot it runs for.
 
-The reference x_d is evaluated at the measurement's sample time, which the ECU takes as the frame's
-start of frame (a CAN controller time-stamps it; the sensor node sends at its sampling instant).
+Time base: the plant samples on a grid s_k = grid_phase + k T (``grid_phase_us``: the sensor
+node's sampling phase on the time base the nodes share; 0 in the bench). A received sample's slot
+is the one its alive counter names (counter = (k + 1) mod 16, the first frame carries 1) among
+the slots sampled at or before its arrival, so a sample may arrive up to 16 periods late and
+still be placed; the reference is evaluated at the slot's sampling instant.
+
+Release (``release``):
+- ``arrival`` (default): the task runs when a sample of a newer slot arrives; if none has arrived
+  ``bridge_us`` after the last release (1.5 T by default), it runs for the next slot without one
+  (bridged by the prediction) and keeps doing so every period;
+- ``timer``: every period at ``phase_us``, with the newest sample if it is of a newer slot, else
+  bridged.
+A sample of a slot the task has already run for (late, or reordered behind a newer one) is
+dropped and counted (``late``). The echo of the command in effect at the sample's instant
+(``CmdCounter``, ``CmdAge``) is resolved to the slot that command was computed for.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
+from dataclasses import dataclass, field
 
 import can
 
@@ -17,13 +33,36 @@ from ecu_emulator.canbus import codec
 from ecu_emulator.canbus.medium import Medium
 from ecu_emulator.canbus.vtime import Scheduler
 from ecu_emulator.ecu.factory import make_can_layer
-from ecu_emulator.ecu.interface import CanLayer, EcuAlgorithm, EcuOutput, Reference, RxCounters, Sample
+from ecu_emulator.ecu.interface import (
+    CanLayer,
+    Echo,
+    EcuAlgorithm,
+    EcuMode,
+    EcuOutput,
+    Reference,
+    RxCounters,
+    Sample,
+    TaskInput,
+)
 from ecu_emulator.options import RELEASES, choice
 
 NAME = "ECU"
 _VALVE_ID = codec.message(codec.VALVE_COMMAND).frame_id
 _S1_ID = codec.message(codec.ECU_STATUS1).frame_id
 _S2_ID = codec.message(codec.ECU_STATUS2).frame_id
+
+
+def slot_of(counter: int, latest_slot: int) -> int:
+    """The slot <= latest_slot whose alive counter ((slot + 1) mod 16) is ``counter``."""
+    return latest_slot - ((latest_slot - (counter - 1)) % 16)
+
+
+@dataclass(slots=True)
+class TaskCounters:
+    releases: int = 0  # task runs
+    bridged: int = 0  # runs for a slot without its sample
+    late: int = 0  # samples dropped: their slot had already been run (late or out of order)
+    mode_changes: list[tuple[int, int, int]] = field(default_factory=list)  # (t_us, slot, new mode)
 
 
 class EcuNode:
@@ -41,19 +80,27 @@ class EcuNode:
         stale_us: int = 3000,
         on_output: Callable[[int, EcuOutput, int], None] | None = None,
         can_layer: CanLayer | None = None,
+        grid_phase_us: int = 0,
+        bridge_us: int | None = None,
     ) -> None:
         self.release = choice("release", release, RELEASES)
         self.sched, self.medium, self.algo, self.reference = sched, medium, algo, reference
         self.period_us, self.compute_us = period_us, compute_us
         self.status_every, self.stale_us = status_every, stale_us
+        self.grid_phase_us = grid_phase_us
+        self.bridge_us = bridge_us if bridge_us is not None else period_us + period_us // 2
         self.on_output = on_output
         self.can: CanLayer = can_layer if can_layer is not None else make_can_layer("mil", stale_us)
-        self._sof: tuple[int, int] = (-1, -1)  # (arrival, start of frame) of the newest accepted sample
         self.rx_frames = 0  # frames delivered to the ECU (its own are not)
         self.tx_frames = 0
         self.started = False
-        self.releases = 0
+        self.tasks = TaskCounters()
+        self.mode = int(EcuMode.INIT)
         self.last: EcuOutput | None = None
+        self.k_last = -1  # the slot of the last release
+        self._pending: tuple[int, Sample] | None = None  # newest accepted sample not yet used
+        self._sent: set[int] = set()  # slots a command was computed for (the last 32)
+        self._deadline_seq = 0
         medium.attach(NAME, self.on_frame)
         if self.release == "timer":
             sched.at(phase_us, self._timer)
@@ -66,6 +113,10 @@ class EcuNode:
     def mailbox(self) -> Sample | None:
         return self.can.latest()
 
+    @property
+    def releases(self) -> int:
+        return self.tasks.releases
+
     # -- receive --------------------------------------------------------------------------------
     def on_frame(self, t_us: int, msg: can.Message, sof_us: int) -> None:
         fid = msg.arbitration_id
@@ -75,40 +126,79 @@ class EcuNode:
         sample = self.can.rx(t_us, fid, bytes(msg.data))
         if sample is None:
             return
-        self._sof = (t_us, sof_us)
+        k = slot_of(sample.counter, (t_us - self.grid_phase_us) // self.period_us)
+        if k <= self.k_last:
+            self.tasks.late += 1
+            return
+        self._pending = (k, sample)
         if self.release == "arrival":
             self._task(t_us)
 
-    # -- periodic task ------------------------------------------------------------------------------
+    # -- releases ---------------------------------------------------------------------------------
     def _timer(self, t_us: int) -> None:
-        self._task(t_us)
+        if self.started or self._pending is not None:
+            self._task(t_us)
         self.sched.at(t_us + self.period_us, self._timer)
 
+    def _deadline(self, t_us: int, seq: int) -> None:
+        if seq == self._deadline_seq:
+            self._task(t_us)  # no newer sample in time: bridge the next slot
+
+    def _echo(self, k: int, s: Sample) -> Echo | None:
+        if s.cmd_age_us is None and s.cmd_counter == 0:
+            return None  # no command in effect yet (or the valve's fail-safe)
+        src = slot_of(s.cmd_counter, k - 1)
+        if src not in self._sent:
+            return None
+        return Echo(src, s.cmd_age_us)
+
     def _task(self, t_us: int) -> None:
-        mb = self.can.release(t_us)
-        if mb is None:
-            return
-        sample_us = self._sof[1] if self._sof[0] == mb.arrival_us else mb.arrival_us
-        t_s = sample_us * 1e-6
-        ref = self.reference(t_s)
+        self.can.release(t_us)  # counts staleness
+        pending, self._pending = self._pending, None
+        if pending is not None:
+            k, sample = pending
+            meas, echo = sample.meas, self._echo(k, sample)
+        elif self.started:
+            k, meas, echo = self.k_last + 1, None, None
+            self.tasks.bridged += 1
+        else:
+            return  # INIT: no sample yet
+        sample_us = self.grid_phase_us + k * self.period_us
+        ref = self.reference(sample_us * 1e-6)
         if not self.started:
-            self.algo.reset((mb.meas.x_L, ref.v, ref.a, 0.0))
+            assert meas is not None
+            self.algo.reset((meas.x_L, ref.v, ref.a, 0.0))
             self.started = True
-        out = self.algo.step(t_s, ref, mb.meas)
+        out = self.algo.task(TaskInput(k, ref, t_us, meas, echo))
+        self.k_last = k
         self.last = out
-        self.releases += 1
+        self.tasks.releases += 1
+        if out.mode != self.mode:
+            self.tasks.mode_changes.append((t_us, k, out.mode))
+            self.mode = out.mode
+        self._sent.add(k)
+        self._sent.discard(k - 32)
         if self.on_output is not None:
             self.on_output(t_us, out, sample_us)
-        n = self.releases
-        self.sched.at(t_us + self.compute_us, lambda t: self._send(out, n))
+        n = self.tasks.releases
+        self.sched.at(t_us + self.compute_us, lambda t: self._send(out, n, k))
+        if self.release == "arrival":
+            # the next slot is due one period after this one's sample arrived; bridge it if its
+            # sample is bridge_us late (after a bridged release: one period, keeping the grid)
+            self._deadline_seq += 1
+            seq = self._deadline_seq
+            wait = self.bridge_us if pending is not None else self.period_us
+            self.sched.at(t_us + wait, lambda t: self._deadline(t, seq))
 
-    def _send(self, out: EcuOutput, n: int) -> None:
-        mode = int(codec.EcuMode.RUN)
-        self.medium.transmit(NAME, _VALVE_ID, self.can.pack_valve(out.u, mode))
+    def _send(self, out: EcuOutput, n: int, k: int) -> None:
+        mode = int(out.mode)
+        self.medium.transmit(NAME, _VALVE_ID, self.can.pack_valve(out.u, mode, (k + 1) & 0x0F))
         self.tx_frames += 1
         if n % self.status_every == 1 or self.status_every == 1:
-            # k is inf without a barrier: the CAN layer sends the largest k the DBC carries
-            s1, s2 = self.can.pack_status(mode, out.xi1, out.z[3], out.w, out.k)
+            # k is inf without a barrier (the CAN layer sends the largest k the DBC carries) and NaN
+            # in FAULT (no barrier is enforced then: 0 is sent)
+            kb = out.k if not math.isnan(out.k) else 0.0
+            s1, s2 = self.can.pack_status(mode, out.xi1, out.z[3], out.w, kb)
             self.medium.transmit(NAME, _S1_ID, s1)
             self.medium.transmit(NAME, _S2_ID, s2)
             self.tx_frames += 2

@@ -7,11 +7,10 @@ observer, controller, observer propagation) on the measurement, and apply u_k to
 
 from __future__ import annotations
 
-from dataclasses import replace
-
 import math
 import time
 from collections.abc import Callable
+from dataclasses import replace
 
 from ecu_emulator.bench.common import RunResult, initial_state, reference, true_d_ext
 from ecu_emulator.bench.trace_rows import new_row, set_ecu, to_trace

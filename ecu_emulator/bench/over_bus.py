@@ -13,23 +13,26 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from ecu_emulator.bench.common import RunResult, initial_state, reference, true_d_ext
 from ecu_emulator.bench.ecu_node import EcuNode
-from ecu_emulator.bench.plant_node import PlantNode
+from ecu_emulator.bench.plant_node import HOLD_US, PlantNode
 from ecu_emulator.bench.trace_rows import new_row, set_ecu, to_trace
 from ecu_emulator.canbus import codec
 from ecu_emulator.canbus.buslog import log_path, open_writer
+from ecu_emulator.canbus.faults import FaultPipeline
 from ecu_emulator.canbus.vtime import CanMedium, Scheduler
 from ecu_emulator.config import ParamSet
 from ecu_emulator.ecu.factory import make_can_layer, make_ecu
 from ecu_emulator.ecu.interface import EcuOutput
 from ecu_emulator.options import LogFormat, Release, Timing
-from ecu_emulator.report.metrics import compute
+from ecu_emulator.report.metrics import compute, mode_summary
 from ecu_emulator.scenario import Scenario
 from plant_sim.params import PlantParams
 from plant_sim.plant import Plant, PlantLimitError
@@ -48,9 +51,32 @@ class BusOptions:
     compute_us: int = 0  # ECU task execution time before its frames are queued
     plant_phase_us: int = 0
     latency_us: dict[str, int] = field(default_factory=dict)  # message name -> extra delivery delay
+    latency_ms: float = 0.0  # every frame, both directions, delivered this long after its end
+    loss: float = 0.0  # probability that a PlantSensors frame does not reach the ECU
+    sensor_dropout: tuple[float, float] | None = None  # s: no PlantSensors reaches the ECU in [t0, t1)
+    ecu_rx_faults: dict[str, object] = field(default_factory=dict)  # more canbus.faults keywords, ECU side
     status_every: int = 10
+    plant_hold_us: int = HOLD_US  # the plant holds a command this long before its fail-safe
     log_dir: Path | None = None
     log_format: LogFormat = "log"
+
+
+def ecu_side_faults(o: BusOptions) -> dict[str, object]:
+    """The ``canbus.faults`` keywords of what happens to frames on their way to the ECU."""
+    kw: dict[str, object] = dict(o.ecu_rx_faults)
+    sensors = codec.message(codec.PLANT_SENSORS).frame_id
+    if o.loss > 0.0:
+        kw.update(loss=o.loss, loss_ids=sensors)
+    if o.sensor_dropout is not None:
+        kw.update(busoff_window_s=o.sensor_dropout, busoff_ids=sensors)
+    return kw
+
+
+def _stats(v: Sequence[float]) -> dict[str, float]:
+    a = np.asarray(v, dtype=float)
+    if a.size == 0:
+        return {"min": math.nan, "median": math.nan, "max": math.nan}
+    return {"min": float(a.min()), "median": float(np.median(a)), "max": float(a.max())}
 
 
 def run_over_bus(
@@ -89,7 +115,10 @@ def run_over_bus(
         if progress is not None and len(rows) % 200 == 0:
             progress(len(rows) / n)
 
+    horizons: list[float] = []
+
     def on_output(t_us: int, out: EcuOutput, sample_us: int) -> None:
+        horizons.append(out.horizon_us)
         i = row_of_sample.pop(sample_us, None)
         if i is None:
             return
@@ -105,6 +134,7 @@ def run_over_bus(
         phase_us=o.plant_phase_us,
         max_step_s=ps.ecu.T / sc.plant_substeps,
         on_sample=on_sample,
+        hold_us=o.plant_hold_us,
     )
     algo = make_ecu(backend, ps, observer, controller)
     can_layer = make_can_layer(backend)
@@ -120,11 +150,17 @@ def run_over_bus(
         o.status_every,
         on_output=on_output,
         can_layer=can_layer,
+        grid_phase_us=o.plant_phase_us,
     )
-    for name, lat in o.latency_us.items():
-        fid = codec.message(name).frame_id
-        for node in ("PLANT", "ECU"):
-            medium.set_latency(node, fid, lat)
+    lat_all = round(o.latency_ms * 1000.0)
+    for msg in codec.DB.messages:
+        lat = o.latency_us.get(msg.name, lat_all)
+        if lat:
+            for node in ("PLANT", "ECU"):
+                medium.set_latency(node, msg.frame_id, lat)
+    faults = ecu_side_faults(o)
+    if faults:
+        medium.set_faults("ECU", FaultPipeline.from_kwargs(faults, seed=sc.seed))
     writer = None
     lpath: Path | None = None
     if o.log_dir is not None:
@@ -148,6 +184,7 @@ def run_over_bus(
         diverged = str(exc)
     finally:
         wall = time.perf_counter() - wall0
+        pnode.finish(sched.now_us)
         medium.shutdown()
         if writer is not None:
             writer.stop()
@@ -172,6 +209,13 @@ def run_over_bus(
         "bus_load_pct": 100.0 * medium.stats.busy_us / (sim * 1e6),
         "bus_max_wait_us": medium.stats.max_wait_us,
         "log": str(lpath) if lpath else None,
+        "tasks": {"releases": enode.tasks.releases, "bridged": enode.tasks.bridged, "late": enode.tasks.late},
+        "modes": mode_summary(tr.mode, ps.ecu.T, enode.tasks.mode_changes),
+        "delay_us": {
+            "actuation": _stats(pnode.actuation_delays_us),
+            "predicted": _stats(horizons),
+        },
+        "plant_failsafe": {"count": pc.failsafe, "time_s": pnode.failsafe_us * 1e-6},
     }
     if progress is not None:
         progress(1.0)

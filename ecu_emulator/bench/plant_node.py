@@ -1,6 +1,15 @@
 """The plant's CAN node: samples the sensors every period and publishes ``PlantSensors``; applies each
 accepted ``ValveCommand`` from its arrival time on (zero-order hold); rejects and counts malformed or
-E2E-failing commands, which are never applied. The plant itself (``plant_sim``) knows nothing of CAN."""
+E2E-failing commands, which are never applied. The plant itself (``plant_sim``) knows nothing of CAN.
+
+Each sample also carries the echo of the command in effect at its sampling instant: its
+SensorCounter (``CmdCounter``, the slot it was computed for) and how long it had been in effect
+(``CmdAge``, 64 us steps), from which the ECU measures every command's actuation delay.
+
+Fail-safe: a command holds for ``hold_us`` (default 10 ms, ten periods) after its arrival; when
+no valid command has arrived by then, the valve's own fail-safe applies zero current (a closed
+centre: the valve holds the piston) until the next valid command. A command computed in INIT
+applies zero current; RUN, DEGRADED and FAULT (the ECU's safe command) are applied as sent."""
 
 from __future__ import annotations
 
@@ -20,7 +29,8 @@ from plant_sim.sensors import Measurement, Sensors
 NAME = "PLANT"
 _VALVE_ID = codec.message(codec.VALVE_COMMAND).frame_id
 _KNOWN_IDS = {m.frame_id for m in codec.DB.messages}
-_APPLY_MODES = (int(codec.EcuMode.RUN), int(codec.EcuMode.DEGRADED))
+_APPLY_MODES = (int(codec.EcuMode.RUN), int(codec.EcuMode.DEGRADED), int(codec.EcuMode.FAULT))
+HOLD_US = 10_000  # how long a command holds without a newer one before the valve's fail-safe
 
 
 @dataclass(slots=True)
@@ -29,6 +39,7 @@ class PlantCounters:
     rx: int = 0  # frames checked (ValveCommand and unknown ids)
     applied: int = 0  # commands applied
     lost: int = 0  # commands lost before accepted ones (E2E counter gaps)
+    failsafe: int = 0  # times the valve fell back to zero current (no command for hold_us)
     rejected_by: Counter[codec.RxStatus] = field(default_factory=Counter)  # why a frame was refused
 
     @property
@@ -48,6 +59,7 @@ class PlantNode:
         phase_us: int = 0,
         max_step_s: float = 5e-4,
         on_sample: Callable[[int, Measurement, float], None] | None = None,
+        hold_us: int = HOLD_US,
     ) -> None:
         self.sched, self.medium, self.plant, self.sensors = sched, medium, plant, sensors
         self.u = u0  # current applied valve command, A
@@ -58,7 +70,14 @@ class PlantNode:
         self.rx = codec.Receiver()
         self.tx = codec.E2ESender(codec.PLANT_SENSORS)
         self.counters = PlantCounters()
-        self.last_sensor_counter = 0
+        self.hold_us = hold_us
+        self.cmd_counter = 0  # SensorCounter of the command in effect (0: none yet)
+        self.cmd_since_us: int | None = None  # when it took effect (None: none, or the fail-safe)
+        self._hold_seq = 0
+        self.failsafe_us = 0  # total time spent in the valve's fail-safe
+        self._failsafe_from: int | None = None
+        self.actuation_delays_us: list[int] = []  # per applied command: arrival - its slot's sample
+        self._sample_us: dict[int, int] = {}  # alive counter -> sampling instant of the last 16 samples
         medium.attach(NAME, self.on_frame)
         sched.at(phase_us, self._sample)
 
@@ -75,7 +94,11 @@ class PlantNode:
         self.advance_to(t_us)
         s = self.plant.s
         m = self.sensors.sample(s[0], s[2], s[3])
-        data = self.tx.encode({"x_L": m.x_L, "P_p": m.P_p, "P_r": m.P_r}, saturate=True)
+        age = None if self.cmd_since_us is None else t_us - self.cmd_since_us
+        sig = {"x_L": m.x_L, "P_p": m.P_p, "P_r": m.P_r, "CmdCounter": self.cmd_counter}
+        sig["CmdAge"] = codec.cmd_age_raw(age) * codec.resolution(codec.PLANT_SENSORS, "CmdAge")
+        data = self.tx.encode(sig, saturate=True)
+        self._sample_us[self.tx.counter] = t_us
         self.medium.transmit(NAME, codec.message(codec.PLANT_SENSORS).frame_id, data)
         self.counters.tx += 1
         if self.on_sample is not None:
@@ -97,5 +120,31 @@ class PlantNode:
             self.u = float(f.signals["u"])
         else:
             self.u = 0.0
+        self.cmd_counter = int(f.signals["SensorCounter"])
+        self.cmd_since_us = t_us
+        sampled = self._sample_us.get(self.cmd_counter)
+        if sampled is not None and 0 <= t_us - sampled < 16 * self.period_us:
+            self.actuation_delays_us.append(t_us - sampled)
+        if self._failsafe_from is not None:
+            self.failsafe_us += t_us - self._failsafe_from
+            self._failsafe_from = None
         c.applied += 1
         c.lost += f.lost
+        self._hold_seq += 1
+        seq = self._hold_seq
+        self.sched.at(t_us + self.hold_us, lambda t: self._hold_expired(t, seq))
+
+    def _hold_expired(self, t_us: int, seq: int) -> None:
+        if seq != self._hold_seq:
+            return  # a newer command arrived in time
+        self.advance_to(t_us)
+        self.u = 0.0
+        self.cmd_counter, self.cmd_since_us = 0, None
+        self.counters.failsafe += 1
+        self._failsafe_from = t_us
+
+    def finish(self, t_us: int) -> None:
+        """Close the fail-safe time at the end of a run."""
+        if self._failsafe_from is not None:
+            self.failsafe_us += t_us - self._failsafe_from
+            self._failsafe_from = t_us

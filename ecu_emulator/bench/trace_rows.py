@@ -14,12 +14,13 @@ from ecu_emulator.report.metrics import Trace
 
 _COL = {c: i for i, c in enumerate(Trace.COLUMNS)}
 _K, _Z1, _W, _WD, _PL, _CL = _COL["k"], _COL["z1"], _COL["w"], _COL["w_d"], _COL["P_L"], _COL["clamped"]
+_MODE = _COL["mode"]
 
 
 def new_row(t: float, s: Sequence[float], acc: float, xd: float, u: float, d_ext: float) -> list[float]:
     """The plant's part of one row (columns of ``Trace.COLUMNS``); the ECU's part is NaN."""
     nan = math.nan
-    return [t, s[0], s[1], acc, s[2], s[3], xd, s[0] - xd, nan, u, nan, nan, nan, nan, nan, nan, nan, d_ext, 0.0]
+    return [t, s[0], s[1], acc, s[2], s[3], xd, s[0] - xd, nan, u, nan, nan, nan, nan, nan, nan, nan, d_ext, 0.0, nan]
 
 
 def set_ecu(row: list[float], out: EcuOutput) -> None:
@@ -27,6 +28,7 @@ def set_ecu(row: list[float], out: EcuOutput) -> None:
     row[_K] = out.k
     row[_Z1 : _Z1 + 4] = out.z
     row[_W], row[_WD], row[_PL], row[_CL] = out.w, out.w_d, out.P_L, float(out.clamped)
+    row[_MODE] = float(out.mode)
 
 
 def to_trace(rows: Sequence[Sequence[float]]) -> Trace:

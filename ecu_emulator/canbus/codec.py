@@ -227,6 +227,30 @@ def signal_maximum(name: str, signal: str) -> float:
     return float(hi)
 
 
+def raw_maximum(name: str, signal: str) -> int:
+    """The largest raw value of an unsigned signal (2^length - 1)."""
+    return (1 << message(name).get_signal_by_name(signal).length) - 1
+
+
+CMD_AGE_UNKNOWN = 15  # PlantSensors.CmdAge raw value: unknown (928 us or more, or no command yet)
+
+
+def cmd_age_raw(age_us: float | None) -> int:
+    """PlantSensors.CmdAge of a command in effect for ``age_us`` (None: no command yet):
+    rounded to its 64 us step; 928 us or more is the 'unknown' value 15."""
+    if age_us is None:
+        return CMD_AGE_UNKNOWN
+    q = resolution(PLANT_SENSORS, "CmdAge")
+    return min(CMD_AGE_UNKNOWN, int(max(age_us, 0.0) / q + 0.5))
+
+
+def cmd_age_us(raw: int) -> int | None:
+    """The age a CmdAge raw value stands for, us (None for 'unknown')."""
+    if raw >= CMD_AGE_UNKNOWN:
+        return None
+    return int(raw * resolution(PLANT_SENSORS, "CmdAge"))
+
+
 # --------------------------------------------------------------------------- E2E Profile 2
 
 

@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 import can
 
 from ecu_emulator.canbus.codec import frame_bits, frame_bits_worst_case
+from ecu_emulator.canbus.faults import FaultPipeline
 from ecu_emulator.canbus.medium import FrameHandler
 from ecu_emulator.options import TIMINGS, Timing, choice
 
@@ -135,6 +136,7 @@ class CanMedium:
         self.ports: dict[str, can.BusABC] = {}
         self.handlers: dict[str, FrameHandler] = {}
         self.latency_us: dict[tuple[str, int], int] = {}  # (receiver, id) -> extra delay
+        self.faults: dict[str, FaultPipeline] = {}  # receiver -> what happens to the frames it gets
         self.listeners: list[can.Listener] = []
         self._pending: list[tuple[int, int, Frame]] = []  # (id, seq, frame): arbitration order
         self._seq = itertools.count()
@@ -145,6 +147,11 @@ class CanMedium:
         """``on_frame(t_us, msg, sof_us)``: delivery time, the frame, its start-of-frame time."""
         self.ports[node] = open_bus(self.interface, self.channel)
         self.handlers[node] = on_frame
+
+    def set_faults(self, receiver: str, pipeline: FaultPipeline) -> None:
+        """Pass every frame ``receiver`` gets through ``pipeline`` (``canbus.faults``), in virtual
+        time, after the stream's fixed latency: it may drop, delay or alter it."""
+        self.faults[receiver] = pipeline
 
     def set_latency(self, receiver: str, arbitration_id: int, latency_us: int) -> None:
         if latency_us < 0:
@@ -192,8 +199,21 @@ class CanMedium:
                 continue
             lat = self.latency_us.get((node, got.arbitration_id), 0)
             handler = self.handlers[node]
-            self.sched.at(t_us + lat, functools.partial(_deliver, handler, got, sof_us), PRIO_DELIVER)
+            pipe = self.faults.get(node)
+            if pipe is None:
+                self.sched.at(t_us + lat, functools.partial(_deliver, handler, got, sof_us), PRIO_DELIVER)
+                continue
+            for t_d, m in pipe.process(got, t_us + lat):
+                self.sched.at(t_d, functools.partial(_deliver, handler, m, sof_us), PRIO_DELIVER)
+            nxt = pipe.next_deadline_us()
+            if nxt is not None:
+                self.sched.at(max(nxt, t_us), functools.partial(self._poll, node=node, sof_us=sof_us), PRIO_DELIVER)
         self.sched.at(t_us, self._arbitrate, PRIO_ARB)
+
+    def _poll(self, t_us: int, node: str, sof_us: int) -> None:
+        """Frames a fault pipeline held back (reordering) whose time has come."""
+        for t_d, m in self.faults[node].poll(t_us):
+            self.sched.at(max(t_d, t_us), functools.partial(_deliver, self.handlers[node], m, sof_us), PRIO_DELIVER)
 
     def shutdown(self) -> None:
         for port in self.ports.values():

@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import math
 import sys
 from pathlib import Path
 from typing import Any
@@ -28,6 +29,7 @@ SUMMARY_KEYS = (
     ("rmse_e1_m", "RMSE position estimate e1", "m"),
     ("rmse_e4", "RMSE disturbance estimate e4", "m/s^3"),
     ("hf_frac", "xi1 energy share 130-180 rad/s", ""),
+    ("osc_rms_m", "RMS of xi1 in 130-180 rad/s", "m"),
     ("rtf", "real-time factor", "x"),
 )
 
@@ -56,7 +58,25 @@ def add_parser(sub: Any) -> None:
     r.add_argument("--compute-us", type=int, default=0, help="ECU task time before its frames are queued")
     r.add_argument("--ecu-phase-us", type=int, default=500, help="timer release: ECU task offset from sampling")
     r.add_argument("--log-format", default="log", choices=list(LOG_FORMATS), help="bus log format (with --out)")
+    r.add_argument("--latency-ms", type=float, default=0.0, help="deliver every frame L ms after its end (both ways)")
+    r.add_argument("--loss", type=float, default=0.0, help="probability that a PlantSensors frame is lost")
+    r.add_argument(
+        "--sensor-dropout", default=None, metavar="T0:T1", help="no PlantSensors reaches the ECU in [T0, T1) s"
+    )
+    r.add_argument("--no-delay-comp", action="store_true", help="do not compensate the sampling-to-actuation delay")
     r.set_defaults(func=cmd)
+
+
+def _dropout(spec: str | None) -> tuple[float, float] | None:
+    if spec is None:
+        return None
+    try:
+        t0, t1 = (float(v) for v in spec.split(":"))
+    except ValueError:
+        raise ScenarioError(f"--sensor-dropout {spec!r}: expected T0:T1 in seconds, e.g. 3:3.2") from None
+    if not 0.0 <= t0 < t1:
+        raise ScenarioError(f"--sensor-dropout {spec!r}: needs 0 <= T0 < T1")
+    return t0, t1
 
 
 def cmd(a: argparse.Namespace) -> int:
@@ -70,6 +90,15 @@ def cmd(a: argparse.Namespace) -> int:
             raise ScenarioError("--duration must be > 0")
         sc = dataclasses.replace(sc, duration=a.duration)
     ps = load_params(a.params)
+    if a.no_delay_comp:
+        ps = dataclasses.replace(ps, ecu=dataclasses.replace(ps.ecu, delay_comp=False))
+    if a.latency_ms < 0.0 or not math.isfinite(a.latency_ms):
+        raise ScenarioError(f"--latency-ms must be >= 0, got {a.latency_ms}")
+    if not 0.0 <= a.loss <= 1.0:
+        raise ScenarioError(f"--loss must be a probability in [0, 1], got {a.loss}")
+    dropout = _dropout(a.sensor_dropout)
+    if a.bus == "none" and (a.latency_ms or a.loss or dropout):
+        raise ScenarioError("--latency-ms, --loss and --sensor-dropout need a bus (not --bus none)")
     # a bar on a terminal only (tqdm's disable=None), never with --json
     bar = tqdm(
         total=1.0,
@@ -97,6 +126,9 @@ def cmd(a: argparse.Namespace) -> int:
                 compute_us=a.compute_us,
                 log_dir=Path(a.out) if a.out is not None else None,
                 log_format=a.log_format,
+                latency_ms=a.latency_ms,
+                loss=a.loss,
+                sensor_dropout=dropout,
             )
             r = run_over_bus(sc, ps, a.observer, a.controller, a.backend, opts, progress=progress)
     finally:
@@ -123,9 +155,15 @@ def cmd(a: argparse.Namespace) -> int:
             fr = r.extra["frames"]
             print(f"  {'frames':<34} " + ", ".join(f"{k} {v}" for k, v in fr.items()))
             print(f"  {'bus load':<34} {r.extra['bus_load_pct']:>12.1f} % of {a.bus} at 500 kbit/s")
-        if s.get("hf_frac") is not None and s["hf_frac"] > 0.5:
+            md = r.extra["modes"]["time_s"]
+            dl = r.extra["delay_us"]["actuation"]
+            modes = f"{md['RUN']:.3f} / {md['DEGRADED']:.3f} / {md['FAULT']:.3f} s"
+            print(f"  {'time in RUN / DEGRADED / FAULT':<34} {modes}")
+            delays = f"{dl['min']:.0f} / {dl['median']:.0f} / {dl['max']:.0f} us (min/median/max)"
+            print(f"  {'sampling to actuation':<34} {delays}")
+        if s.get("hf_frac") is not None and s["hf_frac"] > 0.5 and s.get("osc_rms_m", 0.0) > 1e-5:
             print("  NOTE: most of xi1's energy sits at the 130-180 rad/s hydraulic mode: the loop oscillates")
-            print("        (sampling-to-actuation delay is not compensated; see docs/reconstruction.md)")
+            print("        (see docs/delay-compensation.md)")
         if a.out is not None:
             print(f"  written to {a.out}/ (metrics.json, trace.csv, overview.png{', bus log' if r.extra else ''})")
     return 0 if r.diverged is None else 3

@@ -4,7 +4,9 @@ Definitions (T = ECU period, sums over the N samples of the run unless said othe
 - ``rmse_xi1_m`` = sqrt(mean(xi1^2)), xi1 = x_L - x_d (true position);
 - ``iae_xi1`` = sum |xi1| T (m s, a time integral); ``iae_xi1_samples`` = sum |xi1| (the paper's
   Table 4 values fit this plain sum over 1 kHz samples, not a time integral);
-- ``max_abs_xi1_m``; ``min_margin_m`` = min (k - |xi1|); ``violations`` = #samples with |xi1| >= k;
+- ``max_abs_xi1_m``; ``min_margin_m`` = min (k - |xi1|) and ``violations`` = #samples with
+  |xi1| >= k, both over the samples the ECU computed in RUN or DEGRADED (in FAULT the valve is
+  safe-stated and no barrier is enforced: ``fault_s`` is that time, reported apart);
 - ``std_u_A``; ``iae_u`` = sum |u| T (A s); ``iae_u_samples`` = sum |u|;
 - ``rmse_e1_m``, ``max_e1_m`` with e1 = x_L - z1 (true position minus its estimate);
 - ``rmse_e4``, ``max_e4`` with e4 = d_ext - z4 (m/s^3), d_ext the true jerk-channel residual of
@@ -15,6 +17,9 @@ Definitions (T = ECU period, sums over the N samples of the run unless said othe
   within 5 % of |D| until t_off (NaN if never); ``os_pct`` = max(0, max(z4 - z4_before)/D - 1) x 100;
 - ``hf_frac`` = share of xi1's energy (after removing its mean) in 130-180 rad/s, the lightly damped
   hydraulic mode that delay excites (docs/reconstruction.md, section 4);
+- ``osc_rms_m`` = sqrt(hf_frac) rmse_xi1_m, the RMS of xi1 in that band; a run "oscillates" when it
+  is more than 3x that of the same scenario without a bus;
+- ``degraded_s``, ``fault_s``: time the ECU spent bridging missing samples and in FAULT;
 - ``sim_s`` simulated, ``wall_s`` wall-clock, ``rtf`` = sim_s / wall_s.
 """
 
@@ -24,6 +29,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+
+RUN, DEGRADED, FAULT = 1, 2, 3  # EcuMode values (the DBC's VAL_ table)
 
 
 @dataclass
@@ -49,6 +56,7 @@ class Trace:
     P_L: np.ndarray
     d_ext: np.ndarray
     clamped: np.ndarray
+    mode: np.ndarray  # the ECU's mode (EcuMode) for the sample's slot, NaN before its first output
 
     COLUMNS = (
         "t",
@@ -70,6 +78,7 @@ class Trace:
         "P_L",
         "d_ext",
         "clamped",
+        "mode",
     )
 
     def as_matrix(self) -> np.ndarray:
@@ -126,7 +135,8 @@ def compute(tr: Trace, T: float, step_window: tuple[float, float, float] | None 
     xi1 = tr.xi1
     e1 = tr.x - tr.z1
     e4 = tr.d_ext - tr.z4
-    finite_k = np.isfinite(tr.k)  # NaN before the first ECU output, inf without a barrier
+    # NaN before the first ECU output and in FAULT; inf without a barrier
+    finite_k = np.isfinite(tr.k) & ((tr.mode == RUN) | (tr.mode == DEGRADED))
     margin = tr.k - np.abs(xi1)
     m: dict[str, float] = {
         "rmse_xi1_m": _rms(xi1),
@@ -144,8 +154,22 @@ def compute(tr: Trace, T: float, step_window: tuple[float, float, float] | None 
         "max_e4": _max_abs(e4),
         "iae_e4": float(np.nansum(np.abs(e4)) * T),
         "hf_frac": band_fraction(xi1, T, 130.0, 180.0),
+        "degraded_s": float(np.sum(tr.mode == DEGRADED) * T),
+        "fault_s": float(np.sum(tr.mode == FAULT) * T),
         "barrier_clamps": int(np.sum(tr.clamped)),
     }
+    m["osc_rms_m"] = math.sqrt(m["hf_frac"]) * m["rmse_xi1_m"] if math.isfinite(m["hf_frac"]) else math.nan
     if step_window is not None:
         m.update(step_metrics(tr, T, step_window))
     return m
+
+
+MODE_NAMES = ("INIT", "RUN", "DEGRADED", "FAULT")
+
+
+def mode_summary(mode: np.ndarray, T: float, changes: list[tuple[int, int, int]]) -> dict[str, object]:
+    """Time in each mode (s, over the samples) and the transitions [(t_s, slot, mode), ...]."""
+    return {
+        "time_s": {n: float(np.sum(mode == i) * T) for i, n in enumerate(MODE_NAMES)},
+        "transitions": [[t * 1e-6, k, MODE_NAMES[md]] for t, k, md in changes],
+    }

@@ -246,9 +246,11 @@ int aseha_plant_sensors_pack(
     dst_p[2] |= pack_right_shift_u32(x_l, 4u, 0xffu);
     dst_p[3] |= pack_right_shift_u32(x_l, 12u, 0xffu);
     dst_p[4] |= pack_left_shift_u16(src_p->p_p, 0u, 0xffu);
-    dst_p[5] |= pack_right_shift_u16(src_p->p_p, 8u, 0xffu);
-    dst_p[6] |= pack_left_shift_u16(src_p->p_r, 0u, 0xffu);
-    dst_p[7] |= pack_right_shift_u16(src_p->p_r, 8u, 0xffu);
+    dst_p[5] |= pack_right_shift_u16(src_p->p_p, 8u, 0x0fu);
+    dst_p[5] |= pack_left_shift_u16(src_p->p_r, 4u, 0xf0u);
+    dst_p[6] |= pack_right_shift_u16(src_p->p_r, 4u, 0xffu);
+    dst_p[7] |= pack_left_shift_u8(src_p->cmd_counter, 0u, 0x0fu);
+    dst_p[7] |= pack_left_shift_u8(src_p->cmd_age, 4u, 0xf0u);
 
     return (8);
 }
@@ -276,9 +278,11 @@ int aseha_plant_sensors_unpack(
 
     dst_p->x_l = (int32_t)x_l;
     dst_p->p_p = unpack_right_shift_u16(src_p[4], 0u, 0xffu);
-    dst_p->p_p |= unpack_left_shift_u16(src_p[5], 8u, 0xffu);
-    dst_p->p_r = unpack_right_shift_u16(src_p[6], 0u, 0xffu);
-    dst_p->p_r |= unpack_left_shift_u16(src_p[7], 8u, 0xffu);
+    dst_p->p_p |= unpack_left_shift_u16(src_p[5], 8u, 0x0fu);
+    dst_p->p_r = unpack_right_shift_u16(src_p[5], 4u, 0xf0u);
+    dst_p->p_r |= unpack_left_shift_u16(src_p[6], 4u, 0xffu);
+    dst_p->cmd_counter = unpack_right_shift_u8(src_p[7], 0u, 0x0fu);
+    dst_p->cmd_age = unpack_right_shift_u8(src_p[7], 4u, 0xf0u);
 
     return (0);
 }
@@ -326,26 +330,42 @@ bool aseha_plant_sensors_x_l_is_in_phys_range(double value)
 
 bool aseha_plant_sensors_p_p_is_in_range(uint16_t value)
 {
-    (void)value;
-
-    return (true);
+    return (value <= 4095u);
 }
 
 bool aseha_plant_sensors_p_p_is_in_phys_range(double value)
 {
-    return ((value >= 0.0) && (value <= 26214000.0));
+    return ((value >= 0.0) && (value <= 26208000.0));
 }
 
 bool aseha_plant_sensors_p_r_is_in_range(uint16_t value)
 {
-    (void)value;
-
-    return (true);
+    return (value <= 4095u);
 }
 
 bool aseha_plant_sensors_p_r_is_in_phys_range(double value)
 {
-    return ((value >= 0.0) && (value <= 26214000.0));
+    return ((value >= 0.0) && (value <= 26208000.0));
+}
+
+bool aseha_plant_sensors_cmd_counter_is_in_range(uint8_t value)
+{
+    return (value <= 15u);
+}
+
+bool aseha_plant_sensors_cmd_counter_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 15.0));
+}
+
+bool aseha_plant_sensors_cmd_age_is_in_range(uint8_t value)
+{
+    return (value <= 15u);
+}
+
+bool aseha_plant_sensors_cmd_age_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 960.0));
 }
 
 int aseha_ecu_status1_pack(

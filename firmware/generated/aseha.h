@@ -96,6 +96,8 @@ extern "C" {
 #define ASEHA_PLANT_SENSORS_X_L_NAME "x_L"
 #define ASEHA_PLANT_SENSORS_P_P_NAME "P_p"
 #define ASEHA_PLANT_SENSORS_P_R_NAME "P_r"
+#define ASEHA_PLANT_SENSORS_CMD_COUNTER_NAME "CmdCounter"
+#define ASEHA_PLANT_SENSORS_CMD_AGE_NAME "CmdAge"
 #define ASEHA_ECU_STATUS1_CRC_NAME "CRC"
 #define ASEHA_ECU_STATUS1_COUNTER_NAME "Counter"
 #define ASEHA_ECU_STATUS1_MODE_NAME "mode"
@@ -156,7 +158,7 @@ struct aseha_valve_command_t {
     int32_t u;
 
     /**
-     * ECU operating mode when the command was computed; the plant applies u = 0 unless mode is RUN or DEGRADED.
+     * ECU operating mode when the command was computed; the plant applies u in RUN, DEGRADED and FAULT (the ECU's safe command), and u = 0 in INIT.
      *
      * Range: 0..3 (0..3 -)
      * Scale: 1
@@ -201,22 +203,40 @@ struct aseha_plant_sensors_t {
     int32_t x_l;
 
     /**
-     * Cap-side chamber pressure P_p (Pa, absolute), 400 Pa resolution, 0..26.214 MPa (supply 17.8 MPa); saturating sensor.
+     * Cap-side chamber pressure P_p (Pa, absolute), 6.4 kPa resolution (a 12-bit converter over 0..26.2 MPa), 0..26.208 MPa (supply 17.8 MPa); saturating sensor.
      *
-     * Range: 0..65535 (0..26214000 Pa)
-     * Scale: 400
+     * Range: 0..4095 (0..26208000 Pa)
+     * Scale: 6400
      * Offset: 0
      */
     uint16_t p_p;
 
     /**
-     * Rod-side chamber pressure P_r (Pa, absolute), 400 Pa resolution, 0..26.214 MPa (supply 17.8 MPa); saturating sensor.
+     * Rod-side chamber pressure P_r (Pa, absolute), 6.4 kPa resolution (a 12-bit converter over 0..26.2 MPa), 0..26.208 MPa (supply 17.8 MPa); saturating sensor.
      *
-     * Range: 0..65535 (0..26214000 Pa)
-     * Scale: 400
+     * Range: 0..4095 (0..26208000 Pa)
+     * Scale: 6400
      * Offset: 0
      */
     uint16_t p_r;
+
+    /**
+     * SensorCounter of the ValveCommand in effect at the sampling instant (the slot it was computed for; 0 before the first command): with CmdAge it tells the ECU when each of its commands took effect.
+     *
+     * Range: 0..15 (0..15 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t cmd_counter;
+
+    /**
+     * How long that command had been in effect at the sampling instant (us), rounded to 64 us; 15 (960) = 928 us or more, or no command yet: unknown.
+     *
+     * Range: 0..15 (0..960 us)
+     * Scale: 64
+     * Offset: 0
+     */
+    uint8_t cmd_age;
 };
 
 /**
@@ -656,6 +676,50 @@ bool aseha_plant_sensors_p_r_is_in_range(uint16_t value);
  * @return true if in range, false otherwise.
  */
 bool aseha_plant_sensors_p_r_is_in_phys_range(double value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool aseha_plant_sensors_cmd_counter_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool aseha_plant_sensors_cmd_counter_is_in_phys_range(double value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool aseha_plant_sensors_cmd_age_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool aseha_plant_sensors_cmd_age_is_in_phys_range(double value);
 
 /**
  * Pack message EcuStatus1.

@@ -117,7 +117,8 @@ static void default_config(ecu_can_config_t *cfg)
 
 static void reset_state(ecu_can_t *ecu)
 {
-    static const ecu_can_mailbox_t EMPTY_MAILBOX = {0, 0u, 0u, 0u, 0u, 0u, 0u, 0u};
+    static const ecu_can_mailbox_t EMPTY_MAILBOX = {0,  0u, 0u, 0u, 0u,
+                                                    0u, 0u, 0u, 0u, ECU_CAN_CMD_AGE_UNKNOWN};
     static const ecu_can_counters_t ZERO_COUNTERS = {0u, 0u, 0u, 0u, 0u, 0u, 0u, 0u};
 
     e2e_p02_rx_init(&ecu->rx_e2e);
@@ -216,6 +217,8 @@ static ecu_can_rx_status_t rx_plant_sensors(ecu_can_t *ecu, const uint8_t *data,
             ecu->mailbox.counter = s.counter;
             ecu->mailbox.lost = ecu->rx_e2e.lost_data;
             ecu->mailbox.valid = 1u;
+            ecu->mailbox.cmd_counter = s.cmd_counter;
+            ecu->mailbox.cmd_age_raw = s.cmd_age;
             ecu->stale_latched = 0u;
             status = ECU_CAN_ACCEPTED;
         }
@@ -263,6 +266,8 @@ void ecu_can_sensors(const ecu_can_t *ecu, uint32_t now_us, ecu_can_sensors_t *o
         out->seq = mb->seq;
         out->counter = mb->counter;
         out->lost = mb->lost;
+        out->cmd_counter = mb->cmd_counter;
+        out->cmd_age_raw = (mb->valid != 0u) ? mb->cmd_age_raw : ECU_CAN_CMD_AGE_UNKNOWN;
         out->valid = mb->valid;
         out->stale = is_stale(ecu, now_us);
     }
@@ -354,4 +359,12 @@ uint8_t ecu_can_pack_status2(ecu_can_t *ecu, int32_t w_opt_raw, int32_t k_raw, u
         }
     }
     return dlc;
+}
+
+void ecu_can_set_sensor_counter(ecu_can_t *ecu, uint8_t counter)
+{
+    if (ecu != NULL)
+    {
+        ecu->release_counter = (uint8_t)(counter & 0x0Fu);
+    }
 }

@@ -10,8 +10,11 @@
  * All values are the DBC's RAW integers; physical = raw * q:
  *   PlantSensors (0x110, PLANT -> ECU, 1 kHz)
  *     x_L   int20   q = 0.2 um = 2e-7 m     raw -524288 .. 524287   (+-0.1048576 m)
- *     P_p   uint16  q = 400 Pa (absolute)   raw 0 .. 65535          (0 .. 26.214 MPa)
- *     P_r   uint16  q = 400 Pa (absolute)   raw 0 .. 65535          (0 .. 26.214 MPa)
+ *     P_p   uint12  q = 6.4 kPa (absolute)  raw 0 .. 4095           (0 .. 26.208 MPa)
+ *     P_r   uint12  q = 6.4 kPa (absolute)  raw 0 .. 4095           (0 .. 26.208 MPa)
+ *     CmdCounter uint4: SensorCounter of the ValveCommand in effect at the sampling instant
+ *     CmdAge     uint4  q = 64 us: how long it had been in effect, rounded; 15 = unknown
+ *           (928 us or more, or no command yet)
  *   ValveCommand (0x100, ECU -> PLANT, 1 kHz)
  *     u     int32   q = 1 nA = 1e-9 A       raw INT32_MIN .. INT32_MAX (+-2.147 A)
  *     mode  uint2   0 INIT, 1 RUN, 2 DEGRADED, 3 FAULT
@@ -40,13 +43,14 @@
  *        first CRC-valid frame, delta 1..3        -> passed on (E2E state advanced)
  *   4. plausibility of the raw values (configurable, defaults in ECU_CAN_CONFIG_DEFAULT):
  *        |x_L raw| > x_l_abs_max_raw (500000 = 0.1 m, the stroke limit), or
- *        P_p raw or P_r raw outside [p_min_raw, p_max_raw] (default 0 .. 65534: the value
- *        65535 = 26.214 MPa is the sensor's clipping value, the true pressure is unknown)
+ *        P_p raw or P_r raw outside [p_min_raw, p_max_raw] (default 0 .. 4094: the value
+ *        4095 = 26.208 MPa is the sensor's clipping value, the true pressure is unknown)
  *                                                 -> ECU_CAN_RANGE  (the E2E state stays advanced:
  *                                                    the frame was received in sequence, only its
  *                                                    content is refused)
  *   5. otherwise                                  -> ECU_CAN_ACCEPTED: the mailbox takes x_L,
- *                                                    P_p, P_r, the counter and rx_time_us = now_us
+ *                                                    P_p, P_r, the counter, the command echo
+ *                                                    (CmdCounter, CmdAge) and rx_time_us = now_us
  * Every rejection increments its own saturating counter and is never applied: the mailbox keeps
  * the previous accepted sample (the only other effect is the E2E state of WRONG_SEQUENCE and
  * RANGE noted above). UNKNOWN_ID is counted (cnt.unknown_id) but not exported.
@@ -90,14 +94,16 @@ extern "C" {
 #define ECU_CAN_STALE_TIMEOUT_US_DEFAULT ((uint32_t)3000u) /* 3 periods of PlantSensors (1 ms) */
 #define ECU_CAN_X_L_ABS_MAX_RAW_DEFAULT  ((int32_t)500000) /* 0.1 m / 0.2 um: the stroke limit */
 #define ECU_CAN_P_MIN_RAW_DEFAULT        ((uint16_t)0u) /* 0 Pa (absolute; the tank is at 0 Pa) */
-#define ECU_CAN_P_MAX_RAW_DEFAULT        ((uint16_t)65534u) /* 26.2136 MPa; 65535 = sensor clipped */
+#define ECU_CAN_P_MAX_RAW_DEFAULT        ((uint16_t)4094u) /* 26.2016 MPa; 4095 = sensor clipped */
+#define ECU_CAN_CMD_AGE_UNKNOWN          ((uint8_t)15u)    /* CmdAge raw: age unknown */
+#define ECU_CAN_CMD_AGE_LSB_US           ((uint32_t)64u)   /* CmdAge resolution, us */
 
 typedef struct
 {
     uint32_t stale_timeout_us; /* sample is stale when its age is > this, us (default 3000) */
     int32_t x_l_abs_max_raw;   /* accepted |x_L| raw, 0.2 um LSB, 0..524288 (default 500000) */
-    uint16_t p_min_raw;        /* accepted P_p, P_r raw range, 400 Pa LSB, p_min <= p_max */
-    uint16_t p_max_raw;        /* (default 0 .. 65534) */
+    uint16_t p_min_raw;        /* accepted P_p, P_r raw range, 6.4 kPa LSB, p_min <= p_max */
+    uint16_t p_max_raw;        /* (default 0 .. 4094) */
 } ecu_can_config_t;
 
 #define ECU_CAN_CONFIG_DEFAULT                                             \
@@ -135,21 +141,23 @@ typedef struct
 typedef struct
 {
     int32_t x_l_raw;     /* x_L, 0.2 um LSB (int20 range) */
-    uint16_t p_p_raw;    /* P_p, 400 Pa LSB, absolute */
-    uint16_t p_r_raw;    /* P_r, 400 Pa LSB, absolute */
+    uint16_t p_p_raw;    /* P_p, 6.4 kPa LSB, absolute */
+    uint16_t p_r_raw;    /* P_r, 6.4 kPa LSB, absolute */
     uint32_t rx_time_us; /* now_us of its ecu_can_rx() call */
     uint32_t seq;        /* number of samples accepted since init/reset (wraps); 0 = none yet */
     uint8_t counter;     /* its E2E alive counter, 0..15 */
     uint8_t lost;        /* frames lost just before it (E2E lost_data, 0..2) */
     uint8_t valid;       /* 1 once a sample has been accepted */
+    uint8_t cmd_counter; /* its CmdCounter: SensorCounter of the command in effect, 0..15 */
+    uint8_t cmd_age_raw; /* its CmdAge, 64 us LSB, 0..14; 15 = unknown */
 } ecu_can_mailbox_t;
 
 /* What the periodic task computes with: the mailbox plus its age. */
 typedef struct
 {
     int32_t x_l_raw;     /* 0.2 um LSB */
-    uint16_t p_p_raw;    /* 400 Pa LSB */
-    uint16_t p_r_raw;    /* 400 Pa LSB */
+    uint16_t p_p_raw;    /* 6.4 kPa LSB */
+    uint16_t p_r_raw;    /* 6.4 kPa LSB */
     uint32_t rx_time_us; /* arrival of the sample, us */
     uint32_t age_us;     /* now_us - rx_time_us (0 if rx_time_us is ahead of now_us by less
                             than 2^31 us); UINT32_MAX when there is no sample */
@@ -159,6 +167,8 @@ typedef struct
     uint8_t valid;       /* 1 once a sample has been accepted (else the values are 0) */
     uint8_t stale;       /* 1 when there is no sample, or age_us > stale_timeout_us, or a release
                             found it stale and no sample was accepted since */
+    uint8_t cmd_counter; /* as ecu_can_mailbox_t.cmd_counter (0 when none) */
+    uint8_t cmd_age_raw; /* as ecu_can_mailbox_t.cmd_age_raw (15 when none) */
 } ecu_can_sensors_t;
 
 /* Caller-owned state; fields are public for inspection, change them only through the API. */
@@ -174,6 +184,16 @@ typedef struct
     uint8_t stale_latched;   /* a release found the sample stale; cleared by the next sample */
     uint8_t release_counter; /* sample counter latched by the last ecu_can_note_release() */
 } ecu_can_t;
+
+/**
+ * @brief  Name the sample slot the next ValveCommand is computed for, when it is not the sample
+ *         latched by the last ecu_can_note_release() (a bridged slot whose frame is missing).
+ * @param[in,out] ecu      instance; NULL: no effect.
+ * @param[in]     counter  the slot's PlantSensors alive counter; only its low 4 bits are used.
+ * @return none.
+ * Scaling and overflow behaviour: none (a 4-bit field).
+ */
+void ecu_can_set_sensor_counter(ecu_can_t *ecu, uint8_t counter);
 
 /**
  * @brief  The default configuration (ECU_CAN_CONFIG_DEFAULT).

@@ -57,7 +57,8 @@ static int mailbox_equal(const ecu_can_mailbox_t *a, const ecu_can_mailbox_t *b)
 {
     return (a->x_l_raw == b->x_l_raw) && (a->p_p_raw == b->p_p_raw) && (a->p_r_raw == b->p_r_raw)
            && (a->rx_time_us == b->rx_time_us) && (a->seq == b->seq) && (a->counter == b->counter)
-           && (a->lost == b->lost) && (a->valid == b->valid);
+           && (a->lost == b->lost) && (a->valid == b->valid) && (a->cmd_counter == b->cmd_counter)
+           && (a->cmd_age_raw == b->cmd_age_raw);
 }
 
 static uint32_t total_rejections(const ecu_can_counters_t *c)
@@ -85,7 +86,7 @@ static void test_init_and_config(void)
     CHECK_EQ(cfg.stale_timeout_us, 3000);
     CHECK_EQ(cfg.x_l_abs_max_raw, 500000); /* 0.1 m / 0.2 um */
     CHECK_EQ(cfg.p_min_raw, 0);
-    CHECK_EQ(cfg.p_max_raw, 65534);
+    CHECK_EQ(cfg.p_max_raw, 4094);
     ecu_can_default_config(NULL); /* no crash */
 
     CHECK_EQ(ecu_can_init(NULL, NULL), -1);
@@ -162,8 +163,8 @@ static void test_valid_sequence_with_wrap(void)
     for (i = 0u; i < 40u; i++)
     {
         const int32_t x = (int32_t)(i * 12345u) - 250000;
-        const uint16_t pp = (uint16_t)(1000u + i * 1500u);
-        const uint16_t pr = (uint16_t)(65534u - i * 1000u);
+        const uint16_t pp = (uint16_t)(10u + i * 100u);
+        const uint16_t pr = (uint16_t)(4094u - i * 100u);
         const uint32_t now = 1000u * (i + 1u);
         CHECK_EQ(rx_ps(&ecu, x, pp, pr, counter, now), ECU_CAN_ACCEPTED);
         ecu_can_sensors(&ecu, now, &s);
@@ -190,11 +191,11 @@ static void test_valid_sequence_with_wrap(void)
     CHECK_EQ(ecu.mailbox.counter, 0);
     CHECK_EQ(ecu.mailbox.x_l_raw, 2);
     /* the extreme accepted values */
-    CHECK_EQ(rx_ps(&ecu, 500000, 65534u, 0u, 1u, 2000u), ECU_CAN_ACCEPTED);
+    CHECK_EQ(rx_ps(&ecu, 500000, 4094u, 0u, 1u, 2000u), ECU_CAN_ACCEPTED);
     CHECK_EQ(ecu.mailbox.x_l_raw, 500000);
-    CHECK_EQ(rx_ps(&ecu, -500000, 0u, 65534u, 2u, 3000u), ECU_CAN_ACCEPTED);
+    CHECK_EQ(rx_ps(&ecu, -500000, 0u, 4094u, 2u, 3000u), ECU_CAN_ACCEPTED);
     CHECK_EQ(ecu.mailbox.x_l_raw, -500000);
-    CHECK_EQ(ecu.mailbox.p_r_raw, 65534);
+    CHECK_EQ(ecu.mailbox.p_r_raw, 4094);
 }
 
 static void test_lost_frames_within_max_delta(void)
@@ -357,15 +358,15 @@ static void test_range(void)
         CHECK_EQ(rx_ps(&ecu, bad_x[i], 7000u, 3000u, c, 2000u), ECU_CAN_RANGE);
     }
     c = (uint8_t)((c + 1u) & 0x0Fu);
-    CHECK_EQ(rx_ps(&ecu, 0, 65535u, 3000u, c, 2000u), ECU_CAN_RANGE); /* P_p clipped */
+    CHECK_EQ(rx_ps(&ecu, 0, 4095u, 300u, c, 2000u), ECU_CAN_RANGE); /* P_p clipped */
     c = (uint8_t)((c + 1u) & 0x0Fu);
-    CHECK_EQ(rx_ps(&ecu, 0, 7000u, 65535u, c, 2000u), ECU_CAN_RANGE); /* P_r clipped */
+    CHECK_EQ(rx_ps(&ecu, 0, 700u, 4095u, c, 2000u), ECU_CAN_RANGE); /* P_r clipped */
     CHECK_EQ(ecu.cnt.range, 6);
     CHECK_EQ(total_rejections(&ecu.cnt), 6);
     CHECK(mailbox_equal(&ecu.mailbox, &before));
     /* the E2E state advanced with the range-refused frames: c + 1 is OK, lost 0 */
     c = (uint8_t)((c + 1u) & 0x0Fu);
-    CHECK_EQ(rx_ps(&ecu, -500000, 65534u, 0u, c, 3000u), ECU_CAN_ACCEPTED);
+    CHECK_EQ(rx_ps(&ecu, -500000, 4094u, 0u, c, 3000u), ECU_CAN_ACCEPTED);
     CHECK_EQ(ecu.mailbox.lost, 0);
     CHECK_EQ(ecu.mailbox.x_l_raw, -500000);
 
@@ -384,10 +385,10 @@ static void test_range(void)
     CHECK_EQ(ecu.cnt.range, 4);
     /* accept everything */
     cfg.p_min_raw = 0u;
-    cfg.p_max_raw = 65535u;
+    cfg.p_max_raw = 4095u;
     cfg.x_l_abs_max_raw = 524288;
     CHECK_EQ(ecu_can_init(&ecu, &cfg), 0);
-    CHECK_EQ(rx_ps(&ecu, -524288, 65535u, 65535u, 1u, 0u), ECU_CAN_ACCEPTED);
+    CHECK_EQ(rx_ps(&ecu, -524288, 4095u, 4095u, 1u, 0u), ECU_CAN_ACCEPTED);
     CHECK_EQ(ecu.mailbox.x_l_raw, -524288);
     CHECK_EQ(rx_ps(&ecu, 524287, 0u, 0u, 2u, 0u), ECU_CAN_ACCEPTED);
     CHECK_EQ(ecu.mailbox.x_l_raw, 524287);
@@ -524,6 +525,41 @@ static void test_staleness(void)
 static e2e_p02_status_t tx_check(const e2e_p02_config_t *cfg, e2e_p02_rx_t *rx, const uint8_t *f)
 {
     return e2e_p02_check(cfg, rx, f);
+}
+
+/* The command echo (CmdCounter, CmdAge) reaches the mailbox and the task's view of it; with no
+ * sample the age is unknown; a rejected frame's echo is not taken. */
+static void test_command_echo(void)
+{
+    ecu_can_t ecu;
+    ecu_can_sensors_t s;
+    uint8_t f[8];
+    struct aseha_plant_sensors_t m;
+
+    (void)ecu_can_init(&ecu, NULL);
+    ecu_can_sensors(&ecu, 0u, &s);
+    CHECK_EQ(s.cmd_age_raw, ECU_CAN_CMD_AGE_UNKNOWN);
+    memset(&m, 0, sizeof m);
+    m.p_p = 400u;
+    m.p_r = 300u;
+    m.cmd_counter = 7u;
+    m.cmd_age = 9u;
+    (void)aseha_plant_sensors_pack(f, &m, 8u);
+    e2e_p02_protect_counter(&PS_E2E, 1u, f);
+    CHECK_EQ(ecu_can_rx(&ecu, PS_ID, 8u, f, 1000u), ECU_CAN_ACCEPTED);
+    CHECK_EQ(ecu.mailbox.cmd_counter, 7);
+    CHECK_EQ(ecu.mailbox.cmd_age_raw, 9);
+    ecu_can_sensors(&ecu, 1200u, &s);
+    CHECK_EQ(s.cmd_counter, 7);
+    CHECK_EQ(s.cmd_age_raw, 9);
+    m.cmd_counter = 12u;
+    m.cmd_age = 3u;
+    (void)aseha_plant_sensors_pack(f, &m, 8u);
+    e2e_p02_protect_counter(&PS_E2E, 2u, f);
+    f[0] ^= 0x01u; /* wrong CRC: refused, the mailbox keeps the previous echo */
+    CHECK_EQ(ecu_can_rx(&ecu, PS_ID, 8u, f, 2000u), ECU_CAN_CRC_ERROR);
+    CHECK_EQ(ecu.mailbox.cmd_counter, 7);
+    CHECK_EQ(ecu.mailbox.cmd_age_raw, 9);
 }
 
 static void test_tx_valve_command(void)
@@ -772,6 +808,7 @@ int main(void)
     test_range();
     test_counters_saturate();
     test_staleness();
+    test_command_echo();
     test_tx_valve_command();
     test_tx_status1();
     test_tx_status2();

@@ -13,7 +13,8 @@ from plant_sim.sensors import Measurement
 
 SENSORS_ID = codec.message(codec.PLANT_SENSORS).frame_id
 X_MAX = 0.1  # m
-P_MAX = 65534 * codec.resolution(codec.PLANT_SENSORS, "P_p")  # Pa; 65535 raw = sensor clipped
+# Pa; the top raw value is the sensor's clipping value (the true pressure is unknown)
+P_MAX = (codec.raw_maximum(codec.PLANT_SENSORS, "P_p") - 1) * codec.resolution(codec.PLANT_SENSORS, "P_p")
 K_MAX = codec.signal_maximum(codec.ECU_STATUS2, "k")  # m, the largest k EcuStatus2 carries
 
 _FIELD_OF_STATUS = {
@@ -54,7 +55,8 @@ class PyCanLayer:
         if abs(x) > X_MAX or not (0.0 <= pp <= P_MAX and 0.0 <= pr <= P_MAX):
             c.range += 1
             return None
-        self.sample = Sample(Measurement(x, pp, pr), int(f.counter or 0), t_us)
+        age = codec.cmd_age_us(round(float(s["CmdAge"]) / codec.resolution(codec.PLANT_SENSORS, "CmdAge")))
+        self.sample = Sample(Measurement(x, pp, pr), int(f.counter or 0), t_us, int(s["CmdCounter"]), age)
         self._stale_latched = False
         return self.sample
 
@@ -71,10 +73,9 @@ class PyCanLayer:
         self._release_counter = s.counter
         return s
 
-    def pack_valve(self, u_A: float, mode: int) -> bytes:
-        return self.tx[codec.VALVE_COMMAND].encode(
-            {"u": u_A, "mode": mode, "SensorCounter": self._release_counter}, saturate=True
-        )
+    def pack_valve(self, u_A: float, mode: int, sensor_counter: int | None = None) -> bytes:
+        sc = self._release_counter if sensor_counter is None else sensor_counter & 0x0F
+        return self.tx[codec.VALVE_COMMAND].encode({"u": u_A, "mode": mode, "SensorCounter": sc}, saturate=True)
 
     def pack_status(self, mode: int, xi1: float, z4: float, w: float, k: float) -> tuple[bytes, bytes]:
         faults = self._cnt.status2_faults()

@@ -53,7 +53,8 @@ class CCanLayer:
         return RxCounters(**{name: int(getattr(c, name)) for name in _COUNTER_FIELDS})
 
     def _sample(self, mb: Any, arrival_us: int) -> Sample:
-        return Sample(Measurement(mb.x_l_raw * Q_X, mb.p_p_raw * Q_P, mb.p_r_raw * Q_P), int(mb.counter), arrival_us)
+        meas = Measurement(mb.x_l_raw * Q_X, mb.p_p_raw * Q_P, mb.p_r_raw * Q_P)
+        return Sample(meas, int(mb.counter), arrival_us, int(mb.cmd_counter), codec.cmd_age_us(int(mb.cmd_age_raw)))
 
     def rx(self, t_us: int, frame_id: int, data: bytes) -> Sample | None:
         n = len(data)
@@ -73,8 +74,10 @@ class CCanLayer:
             return None
         return self._latest
 
-    def pack_valve(self, u_A: float, mode: int) -> bytes:
+    def pack_valve(self, u_A: float, mode: int, sensor_counter: int | None = None) -> bytes:
         u_nA = max(-(2**31), min(2**31 - 1, round(u_A * 1e9)))
+        if sensor_counter is not None:
+            self.lib.ecu_can_set_sensor_counter(self.ecu, sensor_counter & 0x0F)
         self.lib.ecu_can_pack_valve_command(self.ecu, u_nA, mode, self._out)
         return bytes(self._out)
 
