@@ -74,7 +74,7 @@ class EcuParams:
     T: float = 1e-3  # s, ECU sample period
     # Delay compensation and degraded modes (docs/delay-compensation.md)
     delay_comp: bool = True  # predict across the measured sampling-to-actuation delay
-    d0_us: int = 500  # us, delay assumed until the plant's echo has measured one
+    d0_us: int = 0  # us, delay assumed until the plant's echo has measured one (0: act as undelayed)
     fast_pole: float = 300.0  # rad/s, triple error pole of the delay compensator's estimator
     n_fault: int = 20  # missed slots (bridged in DEGRADED) before FAULT
     m_recover: int = 20  # consecutive samples in FAULT before RUN again

@@ -39,23 +39,29 @@ def test_loop_over_bus_keeps_the_barrier(scenario: str, timing: str) -> None:
 
 @pytest.mark.parametrize("scenario", ["step", "compound"])
 def test_bus_vs_no_bus_differ_by_quantization_only(scenario: str) -> None:
-    """With zero transmission time the bus adds only the DBC's quantization (x_L 0.2 um, P 400 Pa,
-    u 1 nA). Quantized feedback makes trajectories differ by rounding flips of the position
-    (<= Q_X each) shaped by the loop's complementary sensitivity (peak < 2): bound 2 Q_X."""
+    """With zero transmission time the bus adds only the DBC's quantization (x_L 0.2 um, P 6.4 kPa,
+    u 1 nA): the echo measures a zero delay, so the compensation predicts nothing and the bus run
+    is bit for bit the run without compensation. The quantization itself is no longer negligible:
+    12-bit pressures jitter gamma_u through sqrt(P_r) of the ~1 MPa rod side (relative 3e-4), which
+    the loop turns into um of xi1, so the bus run is compared with the bus-free run within 25 % in
+    RMSE(xi1) (dbc/README.md gives the measured cost) and 1e-3 in std(u)."""
     a = run_closed_loop(BUILTIN[scenario], DEFAULT)
     b = run_over_bus(BUILTIN[scenario], DEFAULT, opts=BusOptions(timing="ideal"))
-    assert np.max(np.abs(a.trace.xi1 - b.trace.xi1)) <= 2 * Q_X
-    assert b.metrics["rmse_xi1_m"] == pytest.approx(a.metrics["rmse_xi1_m"], rel=0.02)
-    # the same holds when the no-bus run's sensors quantize like the DBC (rounding flips only)
+    off = dataclasses.replace(DEFAULT, ecu=dataclasses.replace(DEFAULT.ecu, delay_comp=False))
+    c = run_over_bus(BUILTIN[scenario], off, opts=BusOptions(timing="ideal"))
+    assert b.extra["delay_us"]["predicted"]["max"] == 0.0 == b.extra["delay_us"]["actuation"]["max"]
+    assert np.array_equal(b.trace.u, c.trace.u) and np.array_equal(b.trace.xi1, c.trace.xi1)
+    assert b.metrics["rmse_xi1_m"] == pytest.approx(a.metrics["rmse_xi1_m"], rel=0.25)
     assert b.metrics["std_u_A"] == pytest.approx(a.metrics["std_u_A"], rel=1e-3)
 
 
 def test_real_transmission_delay_excites_the_hydraulic_mode() -> None:
     """docs/reconstruction.md, section 4: ~0.5 ms of uncompensated sampling-to-actuation delay makes
     the loop oscillate at the lightly damped hydraulic mode, with errors far above the ideal bus,
-    inside the barrier."""
-    ideal = run_over_bus(BUILTIN["step"], DEFAULT, opts=BusOptions(timing="ideal")).metrics
-    exact = run_over_bus(BUILTIN["step"], DEFAULT, opts=BusOptions(timing="exact")).metrics
+    inside the barrier (docs/delay-compensation.md: what the compensation does about it)."""
+    off = dataclasses.replace(DEFAULT, ecu=dataclasses.replace(DEFAULT.ecu, delay_comp=False))
+    ideal = run_over_bus(BUILTIN["step"], off, opts=BusOptions(timing="ideal")).metrics
+    exact = run_over_bus(BUILTIN["step"], off, opts=BusOptions(timing="exact")).metrics
     assert exact["rmse_xi1_m"] > 10 * ideal["rmse_xi1_m"]
     assert exact["hf_frac"] > 0.5 > ideal["hf_frac"]
     assert exact["violations"] == 0

@@ -96,7 +96,13 @@ def test_resolutions_meet_the_requirements() -> None:
     assert x.minimum < -0.1 and x.maximum > 0.1 and x.scale <= 2e-7 + 1e-18
     for p in ("P_p", "P_r"):
         s = _sig("PlantSensors", p)
-        assert s.minimum == 0 and s.maximum is not None and s.maximum >= 20e6 and s.scale <= 400
+        # 12 bits at 6.4 kPa (what a 12-bit converter gives; dbc/README.md: the bits the echo took)
+        assert s.minimum == 0 and s.maximum is not None and s.maximum >= 20e6 and s.scale <= 6400
+    # the command echo: a counter naming every command within 16 slots, and an age covering a
+    # whole period (ideal timing: exactly T) at a resolution well below one frame's 230 us
+    assert _sig("PlantSensors", "CmdCounter").length == 4
+    age = _sig("PlantSensors", "CmdAge")
+    assert age.scale <= 128 and age.maximum is not None and age.maximum - age.scale >= 1000
     u = _sig("ValveCommand", "u")
     assert u.minimum is not None and u.maximum is not None
     assert u.minimum <= -0.05 and u.maximum >= 0.05 and u.scale <= 1e-6

@@ -54,12 +54,12 @@ U32 = 1 << 32
 PS_ID = codec.message(codec.PLANT_SENSORS).frame_id
 FOREIGN_IDS = tuple(m.frame_id for m in DB.messages if m.frame_id != PS_ID)
 Q_X = codec.resolution(codec.PLANT_SENSORS, "x_L")  # 2e-7 m
-Q_P = codec.resolution(codec.PLANT_SENSORS, "P_p")  # 400 Pa
+Q_P = codec.resolution(codec.PLANT_SENSORS, "P_p")  # 6.4 kPa
 
 # ecu_can.h defaults (checked against the C in test_defaults_and_layout).
 STALE_TIMEOUT_US = 3000
 X_ABS_MAX_RAW = 500_000
-P_MIN_RAW, P_MAX_RAW = 0, 65534
+P_MIN_RAW, P_MAX_RAW = 0, codec.raw_maximum(codec.PLANT_SENSORS, "P_p") - 1  # the top raw value = clipped
 
 # ecu_can_rx_status_t
 ACCEPTED, UNKNOWN_ID, WRONG_DLC, CRC_ERROR, REPEATED, WRONG_SEQUENCE, RANGE = range(7)
@@ -236,7 +236,7 @@ def test_defaults_and_layout(c: CLib) -> None:
         P_MIN_RAW,
         P_MAX_RAW,
     )
-    # 0.1 m stroke limit in raw units; 65535 * 400 Pa is the top of the DBC range (the clip value)
+    # 0.1 m stroke limit in raw units; the top raw pressure is the top of the DBC range (the clip value)
     assert round(0.1 / Q_X) == X_ABS_MAX_RAW
     p_max_sig = codec.message(codec.PLANT_SENSORS).get_signal_by_name("P_p").maximum
     assert p_max_sig is not None and round(p_max_sig / Q_P) == P_MAX_RAW + 1
@@ -281,7 +281,7 @@ def test_header_raw_ranges_equal_the_dbc() -> None:
 def test_python_encoded_frames_are_accepted_with_identical_raw_values(c: CLib) -> None:
     rng = random.Random(20240611)
     ecu = new_ecu(c)
-    edge = [(500_000, 0, 65534), (-500_000, 65534, 0), (0, 0, 0), (1, 1, 1), (-1, 44_500, 7_000)]
+    edge = [(500_000, 0, P_MAX_RAW), (-500_000, P_MAX_RAW, 0), (0, 0, 0), (1, 1, 1), (-1, 2_780, 440)]
     exact = edge + [
         (rng.randint(-X_ABS_MAX_RAW, X_ABS_MAX_RAW), rng.randint(0, P_MAX_RAW), rng.randint(0, P_MAX_RAW))
         for _ in range(500)
@@ -315,7 +315,7 @@ def test_python_encoded_frames_are_accepted_with_identical_raw_values(c: CLib) -
 def test_python_frames_outside_the_plausible_range_are_refused(c: CLib) -> None:
     ecu = new_ecu(c)
     assert rx(c, ecu, PS_ID, encode_ps_raw(7, 8, 9, 1), 0) == ACCEPTED
-    bad = [(500_001, 8, 9), (-500_001, 8, 9), (524_287, 8, 9), (-524_288, 8, 9), (7, 65535, 9), (7, 8, 65535)]
+    bad = [(500_001, 8, 9), (-500_001, 8, 9), (524_287, 8, 9), (-524_288, 8, 9), (7, P_MAX_RAW + 1, 9), (7, 8, P_MAX_RAW + 1)]
     for i, (x, p_p, p_r) in enumerate(bad):
         data = encode_ps_raw(x, p_p, p_r, i + 2)
         assert plant_raw(codec.decode(PS_ID, data)) == (x, p_p, p_r)
@@ -464,8 +464,8 @@ class Plant:
             return r.choice(
                 [
                     (r.choice([-1, 1]) * r.randint(X_ABS_MAX_RAW + 1, 524_287), r.randint(0, P_MAX_RAW), 5),
-                    (r.randint(-1000, 1000), 65535, r.randint(0, 65535)),
-                    (r.randint(-1000, 1000), r.randint(0, 65535), 65535),
+                    (r.randint(-1000, 1000), P_MAX_RAW + 1, r.randint(0, P_MAX_RAW + 1)),
+                    (r.randint(-1000, 1000), r.randint(0, P_MAX_RAW + 1), P_MAX_RAW + 1),
                 ]
             )
         return r.randint(-X_ABS_MAX_RAW, X_ABS_MAX_RAW), r.randint(0, P_MAX_RAW), r.randint(0, P_MAX_RAW)

@@ -55,6 +55,7 @@ class BusOptions:
     loss: float = 0.0  # probability that a PlantSensors frame does not reach the ECU
     sensor_dropout: tuple[float, float] | None = None  # s: no PlantSensors reaches the ECU in [t0, t1)
     ecu_rx_faults: dict[str, object] = field(default_factory=dict)  # more canbus.faults keywords, ECU side
+    plant_rx_faults: dict[str, object] = field(default_factory=dict)  # canbus.faults keywords, plant side
     status_every: int = 10
     plant_hold_us: int = HOLD_US  # the plant holds a command this long before its fail-safe
     log_dir: Path | None = None
@@ -161,6 +162,8 @@ def run_over_bus(
     faults = ecu_side_faults(o)
     if faults:
         medium.set_faults("ECU", FaultPipeline.from_kwargs(faults, seed=sc.seed))
+    if o.plant_rx_faults:
+        medium.set_faults("PLANT", FaultPipeline.from_kwargs(o.plant_rx_faults, seed=sc.seed + 1))
     writer = None
     lpath: Path | None = None
     if o.log_dir is not None:

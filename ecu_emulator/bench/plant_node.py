@@ -95,9 +95,9 @@ class PlantNode:
         s = self.plant.s
         m = self.sensors.sample(s[0], s[2], s[3])
         age = None if self.cmd_since_us is None else t_us - self.cmd_since_us
-        sig = {"x_L": m.x_L, "P_p": m.P_p, "P_r": m.P_r, "CmdCounter": self.cmd_counter}
-        sig["CmdAge"] = codec.cmd_age_raw(age) * codec.resolution(codec.PLANT_SENSORS, "CmdAge")
-        data = self.tx.encode(sig, saturate=True)
+        data = codec.encode_plant_sensors(
+            m.x_L, m.P_p, m.P_r, self.tx.next_counter(), cmd_counter=self.cmd_counter, cmd_age_us=age, saturate=True
+        )
         self._sample_us[self.tx.counter] = t_us
         self.medium.transmit(NAME, codec.message(codec.PLANT_SENSORS).frame_id, data)
         self.counters.tx += 1

@@ -232,12 +232,12 @@ def raw_maximum(name: str, signal: str) -> int:
     return (1 << message(name).get_signal_by_name(signal).length) - 1
 
 
-CMD_AGE_UNKNOWN = 15  # PlantSensors.CmdAge raw value: unknown (928 us or more, or no command yet)
+CMD_AGE_UNKNOWN = 15  # PlantSensors.CmdAge raw value: unknown (1856 us or more, or no command yet)
 
 
 def cmd_age_raw(age_us: float | None) -> int:
     """PlantSensors.CmdAge of a command in effect for ``age_us`` (None: no command yet):
-    rounded to its 64 us step; 928 us or more is the 'unknown' value 15."""
+    rounded to its 128 us step; 1856 us or more is the 'unknown' value 15."""
     if age_us is None:
         return CMD_AGE_UNKNOWN
     q = resolution(PLANT_SENSORS, "CmdAge")
@@ -501,6 +501,8 @@ class PlantSensorsFrame(NamedTuple):
     P_p: float  # Pa
     P_r: float  # Pa
     counter: int
+    cmd_counter: int = 0  # SensorCounter of the ValveCommand in effect at the sampling instant
+    cmd_age_us: int | None = None  # how long it had been in effect (None: unknown / none yet)
 
 
 class ValveCommandFrame(NamedTuple):
@@ -536,14 +538,29 @@ def _accepted(name: str, data: bytes | bytearray, receiver: E2EReceiver | None) 
     return frame
 
 
-def encode_plant_sensors(x_L: float, P_p: float, P_r: float, counter: int, *, saturate: bool = False) -> bytes:
-    return encode(PLANT_SENSORS, {"x_L": x_L, "P_p": P_p, "P_r": P_r}, counter, saturate=saturate)
+def encode_plant_sensors(
+    x_L: float,
+    P_p: float,
+    P_r: float,
+    counter: int,
+    *,
+    cmd_counter: int = 0,
+    cmd_age_us: float | None = None,
+    saturate: bool = False,
+) -> bytes:
+    """PlantSensors; the echo defaults to 'no command in effect yet'."""
+    age = cmd_age_raw(cmd_age_us) * resolution(PLANT_SENSORS, "CmdAge")
+    sig = {"x_L": x_L, "P_p": P_p, "P_r": P_r, "CmdCounter": cmd_counter, "CmdAge": age}
+    return encode(PLANT_SENSORS, sig, counter, saturate=saturate)
 
 
 def decode_plant_sensors(data: bytes | bytearray, receiver: E2EReceiver | None = None) -> PlantSensorsFrame:
     f = _accepted(PLANT_SENSORS, data, receiver)
     s = f.signals
-    return PlantSensorsFrame(float(s["x_L"]), float(s["P_p"]), float(s["P_r"]), int(f.counter or 0))
+    age = cmd_age_us(round(float(s["CmdAge"]) / resolution(PLANT_SENSORS, "CmdAge")))
+    return PlantSensorsFrame(
+        float(s["x_L"]), float(s["P_p"]), float(s["P_r"]), int(f.counter or 0), int(s["CmdCounter"]), age
+    )
 
 
 def encode_valve_command(

@@ -365,7 +365,7 @@ bool aseha_plant_sensors_cmd_age_is_in_range(uint8_t value)
 
 bool aseha_plant_sensors_cmd_age_is_in_phys_range(double value)
 {
-    return ((value >= 0.0) && (value <= 960.0));
+    return ((value >= 0.0) && (value <= 1920.0));
 }
 
 int aseha_ecu_status1_pack(

@@ -230,10 +230,10 @@ struct aseha_plant_sensors_t {
     uint8_t cmd_counter;
 
     /**
-     * How long that command had been in effect at the sampling instant (us), rounded to 64 us; 15 (960) = 928 us or more, or no command yet: unknown.
+     * How long that command had been in effect at the sampling instant (us), rounded to 128 us; 15 (1920) = 1856 us or more, or no command yet: unknown.
      *
-     * Range: 0..15 (0..960 us)
-     * Scale: 64
+     * Range: 0..15 (0..1920 us)
+     * Scale: 128
      * Offset: 0
      */
     uint8_t cmd_age;

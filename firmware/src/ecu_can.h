@@ -13,8 +13,8 @@
  *     P_p   uint12  q = 6.4 kPa (absolute)  raw 0 .. 4095           (0 .. 26.208 MPa)
  *     P_r   uint12  q = 6.4 kPa (absolute)  raw 0 .. 4095           (0 .. 26.208 MPa)
  *     CmdCounter uint4: SensorCounter of the ValveCommand in effect at the sampling instant
- *     CmdAge     uint4  q = 64 us: how long it had been in effect, rounded; 15 = unknown
- *           (928 us or more, or no command yet)
+ *     CmdAge     uint4  q = 128 us: how long it had been in effect, rounded; 15 = unknown
+ *           (1856 us or more, or no command yet)
  *   ValveCommand (0x100, ECU -> PLANT, 1 kHz)
  *     u     int32   q = 1 nA = 1e-9 A       raw INT32_MIN .. INT32_MAX (+-2.147 A)
  *     mode  uint2   0 INIT, 1 RUN, 2 DEGRADED, 3 FAULT
@@ -96,7 +96,7 @@ extern "C" {
 #define ECU_CAN_P_MIN_RAW_DEFAULT        ((uint16_t)0u) /* 0 Pa (absolute; the tank is at 0 Pa) */
 #define ECU_CAN_P_MAX_RAW_DEFAULT        ((uint16_t)4094u) /* 26.2016 MPa; 4095 = sensor clipped */
 #define ECU_CAN_CMD_AGE_UNKNOWN          ((uint8_t)15u)    /* CmdAge raw: age unknown */
-#define ECU_CAN_CMD_AGE_LSB_US           ((uint32_t)64u)   /* CmdAge resolution, us */
+#define ECU_CAN_CMD_AGE_LSB_US           ((uint32_t)128u)  /* CmdAge resolution, us */
 
 typedef struct
 {
@@ -149,7 +149,7 @@ typedef struct
     uint8_t lost;        /* frames lost just before it (E2E lost_data, 0..2) */
     uint8_t valid;       /* 1 once a sample has been accepted */
     uint8_t cmd_counter; /* its CmdCounter: SensorCounter of the command in effect, 0..15 */
-    uint8_t cmd_age_raw; /* its CmdAge, 64 us LSB, 0..14; 15 = unknown */
+    uint8_t cmd_age_raw; /* its CmdAge, 128 us LSB, 0..14; 15 = unknown */
 } ecu_can_mailbox_t;
 
 /* What the periodic task computes with: the mailbox plus its age. */

@@ -15,6 +15,7 @@ SENSORS_ID = codec.message(codec.PLANT_SENSORS).frame_id
 X_MAX = 0.1  # m
 # Pa; the top raw value is the sensor's clipping value (the true pressure is unknown)
 P_MAX = (codec.raw_maximum(codec.PLANT_SENSORS, "P_p") - 1) * codec.resolution(codec.PLANT_SENSORS, "P_p")
+Q_AGE = codec.resolution(codec.PLANT_SENSORS, "CmdAge")  # us
 K_MAX = codec.signal_maximum(codec.ECU_STATUS2, "k")  # m, the largest k EcuStatus2 carries
 
 _FIELD_OF_STATUS = {
@@ -55,7 +56,7 @@ class PyCanLayer:
         if abs(x) > X_MAX or not (0.0 <= pp <= P_MAX and 0.0 <= pr <= P_MAX):
             c.range += 1
             return None
-        age = codec.cmd_age_us(round(float(s["CmdAge"]) / codec.resolution(codec.PLANT_SENSORS, "CmdAge")))
+        age = codec.cmd_age_us(round(float(s["CmdAge"]) / Q_AGE))
         self.sample = Sample(Measurement(x, pp, pr), int(f.counter or 0), t_us, int(s["CmdCounter"]), age)
         self._stale_latched = False
         return self.sample

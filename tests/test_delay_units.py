@@ -1,0 +1,105 @@
+"""Pieces of the delay-aware ECU on their own: slot placement, the command echo's encoding, the
+command history's delay estimate and applied-input segments, the compensator's estimator."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from ecu_emulator.bench.ecu_node import slot_of
+from ecu_emulator.canbus import codec
+from ecu_emulator.ecu.mil import fast_estimator as fe
+from ecu_emulator.ecu.mil.timing import CommandHistory
+
+
+@given(st.integers(0, 10**6), st.integers(0, 15))
+def test_slot_of_is_the_newest_slot_with_that_counter(latest: int, back: int) -> None:
+    k = latest - back
+    if k < 0:
+        return
+    assert slot_of((k + 1) % 16, latest) == k
+
+
+def test_cmd_age_encoding() -> None:
+    assert codec.cmd_age_raw(None) == codec.CMD_AGE_UNKNOWN
+    assert codec.cmd_age_us(codec.CMD_AGE_UNKNOWN) is None
+    for age in range(0, 1856):
+        raw = codec.cmd_age_raw(age)
+        back = codec.cmd_age_us(raw)
+        assert back is not None and abs(back - age) <= 64  # rounded to its 128 us step
+    assert codec.cmd_age_raw(1000) == 8  # a full period (ideal timing) is representable
+    assert codec.cmd_age_raw(1856) == codec.CMD_AGE_UNKNOWN
+    assert codec.cmd_age_raw(5000) == codec.CMD_AGE_UNKNOWN
+    # the DBC carries it: encode/decode through PlantSensors
+    data = codec.E2ESender(codec.PLANT_SENSORS).encode(
+        {"x_L": 0.0, "P_p": 3e6, "P_r": 1e6, "CmdCounter": 9, "CmdAge": 7 * 128}, saturate=True
+    )
+    f = codec.Receiver().decode(codec.message(codec.PLANT_SENSORS).frame_id, data)
+    assert f.accepted and int(f.signals["CmdCounter"]) == 9 and float(f.signals["CmdAge"]) == 896.0
+
+
+def test_delay_measured_from_the_echo_and_predicted_for_new_commands() -> None:
+    T = 1000
+    h = CommandHistory(T, d0_us=500, compensate=True)
+    assert h.dhat(0, 250) == 500  # nothing measured yet
+    # commands for slots 0..4, released 230 us after each sample, applied 460 us after it
+    for k in range(5):
+        h.add(k, 0.001 * k, k * T + 230, h.dhat(k, k * T + 230))
+    h.note_echo(5, 4, 540)  # sample 5: command of slot 4 in effect for 540 us
+    assert [c.measured for c in h.cmds] == [False] * 4 + [True]
+    assert h.cmds[-1].d_us == 460
+    # a release 300 us late (the sample arrived late) gets a delay 300 us longer
+    assert h.dhat(5, 5 * T + 530) == 760
+    assert h.dhat(5, 5 * T + 230) == 460
+    # without compensation every delay is 0
+    off = CommandHistory(T, 500, compensate=False)
+    off.add(0, 0.1, 230, 0)
+    assert off.dhat(1, 1230) == 0 and off.cmds[0].d_us == 0
+
+
+def test_segments_follow_the_applied_commands() -> None:
+    T = 1000
+    h = CommandHistory(T, 500, True)
+    h.add(0, 1.0, 230, 460)  # applied at s_0 + 460
+    h.add(1, 2.0, 1230, 460)  # at s_1 + 460
+    # seen from slot 1, [-1000, 0] = [s_0, s_1]: before the first command its value is taken
+    assert h.segments(1, -1000, 0) == [(460, 1.0), (540, 1.0)]
+    assert h.segments(1, 0, 1000) == [(460, 1.0), (540, 2.0)]
+    # commands applied in the order sent: a later one predicted earlier waits for its predecessor
+    h.add(2, 3.0, 2230, -700)
+    assert h.segments(2, 0, 1000) == [(1000, 3.0)]
+    assert sum(n for n, _ in h.segments(1, 123, 4567)) == 4567 - 123
+
+
+@pytest.mark.parametrize("alpha,beta", [(-1.79e4, -1.2), (-1.5e4, -3.0), (-2.2e4, -0.5)])
+@pytest.mark.parametrize("p", [100.0, 300.0, 600.0])
+def test_estimator_gains_place_a_triple_pole(alpha: float, beta: float, p: float) -> None:
+    l1, l2, l3 = fe.gains(alpha, beta, p)
+    A = np.array([[-l1, 1.0, 0.0], [-l2, 0.0, 1.0], [-l3, alpha, beta]])
+    poly = np.poly(A)
+    assert np.allclose(poly, [1.0, 3 * p, 3 * p * p, p**3], rtol=1e-9)
+
+
+def test_estimator_discretization_is_stable_over_the_envelope() -> None:
+    """The held-innovation RK4 step of the estimator error: spectral radius < 1 at 1 ms for the
+    model terms over the stroke (alpha_h, beta_h as eq. 6 gives them) and p = 300 rad/s."""
+    from plant_sim.params import PlantParams
+    from plant_sim.third_order import ThirdOrderModel
+
+    model = ThirdOrderModel(PlantParams())
+    T, p = 1e-3, 300.0
+    worst = 0.0
+    for x in np.linspace(-0.05, 0.05, 11):
+        t = model.terms(float(x), 2.8e6, 1.0e6)
+        g = fe.gains(t.alpha_h, t.beta_h, p)
+        # one step applied to the unit error vectors (the error obeys the same step with b = 0, y = 0)
+        M = np.zeros((3, 3))
+        for j in range(3):
+            e0 = np.eye(3)[j]
+            # error e = x_true - x_est; with y = x_true the innovation is e[0]
+            nxt = fe.rk4_step(tuple(e0), -e0[0], 0.0, t.alpha_h, t.beta_h, g, T)  # type: ignore[arg-type]
+            M[:, j] = nxt
+        worst = max(worst, float(max(abs(np.linalg.eigvals(M)))))
+    assert worst < 1.0
