@@ -1,0 +1,462 @@
+"""PIL: the firmware on a Cortex-M4 (QEMU ``mps2-an386``), bit-exact with the host build.
+
+1. ``record()`` runs closed loops over the virtual bus with the SIL backend and records every
+   call the ECU node makes into the firmware (ECU task and CAN layer, through cffi) together with
+   what each call returned: a recording proxy is put in front of the cffi ``lib`` of ``SilEcu``
+   and ``CCanLayer`` (from outside: ``bus_bench.make_ecu`` / ``make_can_layer`` are patched for
+   the duration of the run). After every ``ecu_can_note_release`` the proxy also records an
+   ``ecu_can_sensors`` call at the same instant, and after every run the CAN layer's counters.
+2. The calls become a vector file (firmware/targets/cortex-m4/README.md documents the format), the
+   results the SIL produced an expected-output file in the replayer's output format.
+3. The same replayer C file, built natively and for the M4, replays the vectors; ``run_pil()``
+   compares QEMU's output with the host's byte for byte and the host's with the SIL's.
+4. The integration skeleton (firmware/targets/cortex-m4/app) runs under QEMU on the frames and
+   references of a timer-released run; its transmitted frames and final counters are compared
+   with the ones the SIL node packed.
+
+``run_pil()`` returns ``{"vectors", "mismatches", "first_mismatch", ...}``; ``main()`` prints it as
+JSON (exit 0 when there is no mismatch, 1 when there is one, 2 when a tool is missing or a build
+fails, with one line on stderr naming the cause).
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import dataclasses
+import json
+import os
+import shutil
+import struct
+import subprocess
+import sys
+import tempfile
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from ecu_emulator.firmware_build import FIRMWARE_DIR
+
+TARGET_DIR = FIRMWARE_DIR / "targets" / "cortex-m4"
+BUILD_DIR = FIRMWARE_DIR / "build" / "cortex-m4"
+QEMU = "qemu-system-arm"
+ARM_CC = "arm-none-eabi-gcc"
+MAGIC_IN, MAGIC_OUT, VERSION = b"PILV", b"PILO", 1
+
+# name -> (op code, argument words, result words); the same table as replay.c's OPS
+OPS: dict[str, tuple[int, int, int]] = {
+    "ecu_init": (0x01, 0, 2),
+    "ecu_reset": (0x02, 4, 1),
+    "ecu_step": (0x03, 8, 14),
+    "can_init": (0x10, 4, 1),
+    "can_rx": (0x11, 5, 1),
+    "can_note_release": (0x12, 1, 3),
+    "can_sensors": (0x13, 1, 10),
+    "can_pack_valve": (0x14, 2, 3),
+    "can_pack_status1": (0x15, 3, 3),
+    "can_pack_status2": (0x16, 2, 3),
+    "can_counters": (0x17, 0, 8),
+}
+OP_NAMES = {code: name for name, (code, _, _) in OPS.items()}
+# application skeleton stimulus / output records (app/README in the target directory)
+APP_OPS: dict[str, tuple[int, int]] = {  # name -> (op code, words)
+    "app_start": (0x40, 2),  # phase_us, period_us
+    "app_frame": (0x41, 5),  # id, dlc, data[0..3], data[4..7], t_us
+    "app_tick": (0x42, 1),  # t_us of the release
+    "app_ref": (0x43, 5),  # x_d, v_d, a_d, j_d, tick of the next step
+    "app_end": (0x44, 0),
+    "app_tx": (0x50, 4),  # output: id, len, data[0..3], data[4..7]
+    "app_counters": (0x51, 8),  # output: ecu_can_counters_t
+    "app_timing": (0x52, 9),  # output: timed releases, task ticks lo/hi, max, rx irqs, rx ticks lo/hi, errors, stack bytes
+}
+FRAME_IDS = {"can_pack_valve": 0x100, "can_pack_status1": 0x300, "can_pack_status2": 0x301}
+DEFAULT_RUNS: tuple[tuple[str, str], ...] = (("step", "arrival"), ("force-step", "timer"))
+M32 = 0xFFFFFFFF
+
+
+class PilError(RuntimeError):
+    """A tool is missing, a build failed or a program on the target did not complete."""
+
+
+Record = tuple[int, tuple[int, ...], tuple[int, ...]]  # op code, argument words, result words
+
+
+@dataclass
+class Segment:
+    """The calls of one closed-loop run."""
+
+    scenario: str
+    release: str
+    records: list[Record] = field(default_factory=list)
+    diverged: str | None = None
+
+    @property
+    def steps(self) -> int:
+        return sum(1 for op, _, _ in self.records if op == OPS["ecu_step"][0])
+
+
+@dataclass
+class Recording:
+    segments: list[Segment]
+
+    @property
+    def records(self) -> list[Record]:
+        return [r for s in self.segments for r in s.records]
+
+    @property
+    def steps(self) -> int:
+        return sum(s.steps for s in self.segments)
+
+
+def _le32(b: Any) -> int:
+    return int(b[0]) | int(b[1]) << 8 | int(b[2]) << 16 | int(b[3]) << 24
+
+
+def _frame_words(dlc: int, out: Any) -> tuple[int, int, int]:
+    return (dlc, _le32(out[0:4]), _le32(out[4:8]))
+
+
+class _RecordingLib:
+    """Stands in for a cffi ``lib``: records the calls named in ``_hooks``, passes the rest on."""
+
+    def __init__(self, lib: Any, ffi: Any, seg: Segment) -> None:
+        self._lib, self._ffi, self._seg = lib, ffi, seg
+        self._sens = ffi.new("ecu_can_sensors_t *") if _has_type(ffi, "ecu_can_sensors_t") else None
+
+    def _add(self, name: str, args: Sequence[int], res: Sequence[int]) -> None:
+        code, n_in, n_out = OPS[name]
+        a, r = tuple(v & M32 for v in args), tuple(v & M32 for v in res)
+        if len(a) != n_in or len(r) != n_out:
+            raise AssertionError(f"{name}: {len(a)}/{len(r)} words, expected {n_in}/{n_out}")
+        self._seg.records.append((code, a, r))
+
+    def __getattr__(self, name: str) -> Any:
+        hook: Callable[..., Any] | None = getattr(self, f"_hook_{name}", None)
+        return hook if hook is not None else getattr(self._lib, name)
+
+    # -- ECU task --------------------------------------------------------------------------
+    def _hook_ecu_reset(self, ecu: Any, z0: Any) -> None:
+        self._lib.ecu_reset(ecu, z0)
+        self._add("ecu_reset", [z0[i] for i in range(4)], [ecu.mode])
+
+    def _hook_ecu_step(self, ecu: Any, i: Any, o: Any) -> None:
+        args = [i.x_L_nm, i.p_p_pa, i.p_r_pa, i.x_d, i.v_d, i.a_d, i.j_d, i.tick]
+        self._lib.ecu_step(ecu, i, o)
+        res = [o.u_nA, o.u_raw_nA, o.k, o.xi1, *[o.z[j] for j in range(4)]]
+        res += [o.w, o.w_d, o.P_L, o.gamma, o.mode, o.flags]
+        self._add("ecu_step", args, res)
+
+    # -- CAN layer -------------------------------------------------------------------------
+    def _hook_ecu_can_rx(self, ecu: Any, fid: int, dlc: int, data: Any, now: int) -> int:
+        args = [fid, dlc, _le32(data[0:4]), _le32(data[4:8]), now]
+        st = int(self._lib.ecu_can_rx(ecu, fid, dlc, data, now))
+        self._add("can_rx", args, [st])
+        return st
+
+    def _hook_ecu_can_note_release(self, ecu: Any, now: int) -> None:
+        self._lib.ecu_can_note_release(ecu, now)
+        self._add("can_note_release", [now], [ecu.cnt.stale, ecu.release_counter, ecu.stale_latched])
+        s = self._sens
+        self._lib.ecu_can_sensors(ecu, now, s)
+        res = [s.x_l_raw, s.p_p_raw, s.p_r_raw, s.rx_time_us, s.age_us, s.seq, s.counter, s.lost, s.valid, s.stale]
+        self._add("can_sensors", [now], res)
+
+    def _pack(self, name: str, fn: str, ecu: Any, args: list[int], out: Any) -> int:
+        dlc = int(getattr(self._lib, fn)(ecu, *args, out))
+        self._add(name, args, _frame_words(dlc, out))
+        return dlc
+
+    def _hook_ecu_can_pack_valve_command(self, ecu: Any, u: int, mode: int, out: Any) -> int:
+        return self._pack("can_pack_valve", "ecu_can_pack_valve_command", ecu, [u, mode], out)
+
+    def _hook_ecu_can_pack_status1(self, ecu: Any, mode: int, xi1: int, z4: int, out: Any) -> int:
+        return self._pack("can_pack_status1", "ecu_can_pack_status1", ecu, [mode, xi1, z4], out)
+
+    def _hook_ecu_can_pack_status2(self, ecu: Any, w: int, k: int, out: Any) -> int:
+        return self._pack("can_pack_status2", "ecu_can_pack_status2", ecu, [w, k], out)
+
+
+def _has_type(ffi: Any, name: str) -> bool:
+    try:
+        ffi.typeof(name)
+    except Exception:  # noqa: BLE001 - cffi raises CDefError / FFIError
+        return False
+    return True
+
+
+def _counters(ecu: Any) -> list[int]:
+    c = ecu.cnt
+    return [c.unknown_id, c.wrong_dlc, c.crc_error, c.repeated, c.wrong_sequence, c.range, c.stale, c.lost]
+
+
+@contextlib.contextmanager
+def _recording(seg: Segment) -> Iterator[list[Any]]:
+    """Patch the bench's factories so that the ECU it builds records into ``seg``."""
+    from unittest import mock
+
+    from ecu_emulator import bus_bench
+    from ecu_emulator.sil import SilEcu
+    from ecu_emulator.sil_can import CCanLayer
+
+    layers: list[Any] = []
+
+    def make_ecu(backend: str, ps: Any, observer: str, controller: str) -> Any:
+        if backend != "sil":
+            raise PilError(f"PIL records SIL runs, not {backend!r}")
+        algo = SilEcu(ps, observer, controller)
+        fw = algo.fw
+        default = fw.ffi.addressof(fw.lib, "aseha_config_default")
+        size = fw.ffi.sizeof("aseha_config_t")
+        if bytes(fw.ffi.buffer(algo.cfg, size)) != bytes(fw.ffi.buffer(default, size)):
+            raise PilError("the replayer runs the default configuration; this run's differs from it")
+        seg.records.append((OPS["ecu_init"][0], (), (int(algo.ecu.mode), int(algo.ecu.cfg_ok))))
+        algo.fw = dataclasses.replace(fw, lib=_RecordingLib(fw.lib, fw.ffi, seg))
+        return algo
+
+    def make_can_layer(backend: str, stale_us: int = 3000) -> Any:
+        layer = CCanLayer(stale_us)
+        c = layer.ecu.cfg
+        seg.records.append((OPS["can_init"][0], (c.stale_timeout_us, c.x_l_abs_max_raw & M32, c.p_min_raw, c.p_max_raw), (0,)))
+        layer.lib = _RecordingLib(layer.lib, layer.ffi, seg)
+        layers.append(layer)
+        return layer
+
+    with mock.patch.object(bus_bench, "make_ecu", make_ecu), mock.patch.object(bus_bench, "make_can_layer", make_can_layer):
+        yield layers
+
+
+def record(runs: Sequence[tuple[str, str]] = DEFAULT_RUNS, duration: float | None = None) -> Recording:
+    """Closed-loop SIL runs over the bus (scenario name, task release ``arrival`` | ``timer``)."""
+    from ecu_emulator.bus_bench import BusOptions, run_over_bus
+    from ecu_emulator.config import DEFAULT
+    from ecu_emulator.scenario import load_scenario
+
+    segments: list[Segment] = []
+    for name, release in runs:
+        sc = load_scenario(name)
+        if duration is not None:
+            sc = dataclasses.replace(sc, duration=duration)
+        seg = Segment(name, release)
+        with _recording(seg) as layers:
+            res = run_over_bus(sc, DEFAULT, backend="sil", opts=BusOptions(release=release))
+        seg.diverged = res.diverged
+        seg.records.append((OPS["can_counters"][0], (), tuple(_counters(layers[0].ecu))))
+        segments.append(seg)
+    return Recording(segments)
+
+
+# -- files ------------------------------------------------------------------------------------
+def _rec_bytes(op: int, words: Sequence[int]) -> bytes:
+    return struct.pack(f"<BBH{len(words)}I", op, 0, 4 * len(words), *words)
+
+
+def vector_bytes(records: Sequence[Record]) -> bytes:
+    return MAGIC_IN + struct.pack("<I", VERSION) + b"".join(_rec_bytes(op, a) for op, a, _ in records)
+
+
+def expected_bytes(records: Sequence[Record]) -> bytes:
+    return MAGIC_OUT + struct.pack("<I", VERSION) + b"".join(_rec_bytes(op, r) for op, _, r in records)
+
+
+def parse_output(data: bytes, magic: bytes = MAGIC_OUT) -> list[tuple[int, tuple[int, ...]]]:
+    """Records of an output file; PilError if it is malformed."""
+    if data[:4] != magic or struct.unpack_from("<I", data, 4)[0] != VERSION:
+        raise PilError("output file has no valid header")
+    out: list[tuple[int, tuple[int, ...]]] = []
+    pos = 8
+    while pos < len(data):
+        if pos + 4 > len(data):
+            raise PilError(f"output file truncated at byte {pos}")
+        op, _, n = struct.unpack_from("<BBH", data, pos)
+        if pos + 4 + n > len(data):
+            raise PilError(f"output file truncated in the record at byte {pos}")
+        out.append((op, struct.unpack_from(f"<{n // 4}I", data, pos + 4)))
+        pos += 4 + n
+    return out
+
+
+def compare(expected: Sequence[tuple[int, tuple[int, ...]]], got: Sequence[tuple[int, tuple[int, ...]]], what: str) -> tuple[int, dict[str, Any] | None]:
+    """(number of records that differ, counting missing/extra ones; the first difference)."""
+    bad, first = abs(len(expected) - len(got)), None
+    for i, (e, g) in enumerate(zip(expected, got, strict=False)):
+        if e != g:
+            bad += 1
+            if first is None:
+                first = {"comparison": what, "record": i, "op": _op_name(e[0]), "expected": list(e[1]), "got": [g[0], *g[1]] if g[0] != e[0] else list(g[1])}
+    if first is None and len(expected) != len(got):
+        first = {"comparison": what, "record": min(len(expected), len(got)), "op": None, "expected": len(expected), "got": len(got)}
+    return bad, first
+
+
+def _op_name(code: int) -> str:
+    return OP_NAMES.get(code) or next((n for n, (c, _) in APP_OPS.items() if c == code), f"0x{code:02x}")
+
+
+# -- the application skeleton's stimulus and expected transmissions ----------------------------
+def app_stimulus(seg: Segment, phase_us: int = 500, period_us: int = 1000) -> tuple[bytes, list[tuple[int, tuple[int, ...]]]]:
+    """Frames, releases and references of a timer-released run for the skeleton, and the frames
+    (then the counters) the SIL node transmitted, in the app's output format."""
+    if seg.release != "timer":
+        raise PilError("the application skeleton runs timer-released recordings")
+    code = {name: c for name, (c, _) in APP_OPS.items()}
+    recs: list[tuple[int, Sequence[int]]] = [(code["app_start"], (phase_us, period_us))]
+    tx: list[tuple[int, tuple[int, ...]]] = []
+    by_code = {c: n for n, (c, _, _) in OPS.items()}
+    for op, args, res in seg.records:
+        name = by_code[op]
+        if name == "can_rx":
+            recs.append((code["app_frame"], args))
+        elif name == "can_note_release":
+            recs.append((code["app_tick"], args))
+        elif name == "ecu_step":
+            recs.append((code["app_ref"], (*args[3:7], args[7])))
+        elif name in FRAME_IDS:
+            tx.append((code["app_tx"], (FRAME_IDS[name], res[0], res[1], res[2])))
+        elif name == "can_counters":
+            tx.append((code["app_counters"], res))
+    recs.append((code["app_end"], ()))
+    # a reference must be queued before the release that uses it: move each app_ref before
+    # the app_tick it follows
+    fixed: list[tuple[int, Sequence[int]]] = []
+    for r in recs:
+        if r[0] == code["app_ref"] and fixed and fixed[-1][0] == code["app_tick"]:
+            fixed.insert(len(fixed) - 1, r)
+        else:
+            fixed.append(r)
+    data = MAGIC_IN + struct.pack("<I", VERSION) + b"".join(_rec_bytes(op, a) for op, a in fixed)
+    return data, tx
+
+
+# -- building and running ------------------------------------------------------------------------
+def _tool(name: str, hint: str) -> str:
+    path = shutil.which(name)
+    if path is None:
+        raise PilError(f"PIL needs `{name}`, which is not on PATH ({hint})")
+    return path
+
+
+def build(opt: str = "O2") -> dict[str, Path]:
+    """Build the host replayer and the M4 programs; paths by name."""
+    _tool("make", "Debian: apt-get install make")
+    _tool(ARM_CC, "Debian: apt-get install gcc-arm-none-eabi libnewlib-arm-none-eabi")
+    proc = subprocess.run(["make", "-s", "-C", str(TARGET_DIR), f"OPT={opt}", "all"], capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise PilError(f"PIL build failed: {(proc.stderr or proc.stdout).strip().splitlines()[-1:]}")
+    m4 = BUILD_DIR / f"m4-{opt}"
+    return {
+        "host_replay": BUILD_DIR / "host" / "pil_replay",
+        "replay": m4 / "pil_replay.elf",
+        "bench": m4 / "pil_bench.elf",
+        "app": m4 / "pil_app.elf",
+    }
+
+
+def qemu(elf: Path, inp: Path, out: Path, icount: str | None = None, timeout: float = 120.0) -> int:
+    """Run ``elf`` on mps2-an386 with semihosting arguments ``pil IN OUT``; its exit code."""
+    exe = _tool(QEMU, "Debian: apt-get install qemu-system-arm")
+    for p in (inp, out):
+        if " " in str(p) or "," in str(p):
+            raise PilError(f"semihosting arguments cannot hold spaces or commas: {p}")
+    cmd = [exe, "-M", "mps2-an386", "-cpu", "cortex-m4", "-display", "none", "-monitor", "none", "-serial", "none"]
+    if icount is not None:
+        cmd += ["-icount", icount]
+    cmd += ["-semihosting-config", f"enable=on,target=native,arg=pil,arg={inp},arg={out}", "-kernel", str(elf)]
+    try:
+        return subprocess.run(cmd, capture_output=True, timeout=timeout).returncode
+    except subprocess.TimeoutExpired as exc:
+        raise PilError(f"{elf.name} under QEMU did not finish in {timeout:.0f} s") from exc
+
+
+def _host(exe: Path, inp: Path, out: Path) -> int:
+    return subprocess.run([str(exe), str(inp), str(out)], capture_output=True, timeout=120).returncode
+
+
+def run_pil(runs: Sequence[tuple[str, str]] = DEFAULT_RUNS, duration: float | None = None, work: Path | None = None) -> dict[str, Any]:
+    """Record, replay on the host and under QEMU, run the skeleton, compare; figures as a dict."""
+    exes = build()
+    rec = record(runs, duration)
+    with contextlib.ExitStack() as stack:
+        wdir = work if work is not None else Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="aseha-pil-")))
+        wdir.mkdir(parents=True, exist_ok=True)
+        vec = wdir / "vectors.bin"
+        vec.write_bytes(vector_bytes(rec.records))
+        sil = parse_output(expected_bytes(rec.records))
+        h_out, q_out = wdir / "host.out", wdir / "qemu.out"
+        rc_h = _host(exes["host_replay"], vec, h_out)
+        rc_q = qemu(exes["replay"], vec, q_out)
+        if rc_h != 0 or rc_q != 0:
+            raise PilError(f"replayer exit codes: host {rc_h}, QEMU {rc_q} (README.md lists them)")
+        host = parse_output(h_out.read_bytes())
+        bad_hs, first_hs = compare(sil, host, "host replayer vs SIL (cffi)")
+        bad_qh, first_qh = compare(host, parse_output(q_out.read_bytes()), "QEMU vs host replayer")
+        identical = h_out.read_bytes() == q_out.read_bytes()
+        app = _run_app(exes["app"], rec, wdir)
+    firsts = [f for f in (first_hs, first_qh, app["first_mismatch"]) if f is not None]
+    return {
+        "vectors": len(rec.records),
+        "steps": rec.steps,
+        "runs": [{"scenario": s.scenario, "release": s.release, "records": len(s.records), "steps": s.steps, "diverged": s.diverged} for s in rec.segments],
+        "mismatches": bad_hs + bad_qh + app["mismatches"],
+        "first_mismatch": firsts[0] if firsts else None,
+        "host_vs_sil_mismatches": bad_hs,
+        "qemu_vs_host_mismatches": bad_qh,
+        "qemu_output_identical": identical,
+        "app": app,
+    }
+
+
+def _run_app(elf: Path, rec: Recording, wdir: Path) -> dict[str, Any]:
+    timer = [s for s in rec.segments if s.release == "timer"]
+    if not timer:
+        return {"frames": 0, "mismatches": 0, "first_mismatch": None, "exit_code": None}
+    inp, out = wdir / "app.bin", wdir / "app.out"
+    data, expected = app_stimulus(timer[0])
+    inp.write_bytes(data)
+    # -icount shift=3,sleep=off: the idle time to the next SysTick is skipped (deterministic)
+    rc = qemu(elf, inp, out, icount="shift=3,sleep=off")
+    got = parse_output(out.read_bytes()) if out.exists() and out.stat().st_size >= 8 else []
+    timing = [w for op, w in got if op == APP_OPS["app_timing"][0]]
+    got = [(op, w) for op, w in got if op != APP_OPS["app_timing"][0]]
+    bad, first = compare(expected, got, "application skeleton (QEMU) vs SIL node")
+    if rc != 0:
+        bad = max(bad, 1)
+        first = first or {"comparison": "application skeleton", "exit_code": rc}
+    res: dict[str, Any] = {
+        "scenario": timer[0].scenario,
+        "frames": sum(1 for op, _ in expected if op == APP_OPS["app_tx"][0]),
+        "exit_code": rc,
+        "mismatches": bad,
+        "first_mismatch": first,
+    }
+    if timing:
+        w = timing[0]
+        res["timing_ticks"] = {"releases": w[0], "task": w[1] | w[2] << 32, "task_max": w[3], "rx_irqs": w[4], "rx": w[5] | w[6] << 32, "errors": w[7], "stack_bytes": w[8]}
+    return res
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="aseha firmware pil", description="Firmware on a Cortex-M4 under QEMU vs the host build.")
+    ap.add_argument("--json", action="store_true", help="print the result as JSON (default: a summary)")
+    ap.add_argument("--keep", type=Path, default=None, help="write the vector and output files to this directory")
+    args = ap.parse_args(argv)
+    try:
+        if args.keep is not None:
+            args.keep.mkdir(parents=True, exist_ok=True)
+        res = run_pil(work=args.keep)
+    except (PilError, OSError) as exc:
+        print(f"pil: {exc}", file=sys.stderr)
+        return 2
+    if args.json:
+        print(json.dumps(res))
+    else:
+        print(f"PIL: {res['vectors']} vectors ({res['steps']} ECU steps), {res['mismatches']} mismatches")
+        print(f"  host replayer vs SIL: {res['host_vs_sil_mismatches']}, QEMU vs host: {res['qemu_vs_host_mismatches']}")
+        print(f"  application skeleton: {res['app']['frames']} frames, {res['app']['mismatches']} mismatches")
+        if res["first_mismatch"]:
+            print(f"  first mismatch: {json.dumps(res['first_mismatch'])}")
+    return 0 if res["mismatches"] == 0 else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
