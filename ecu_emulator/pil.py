@@ -12,7 +12,9 @@
    compares QEMU's output with the host's byte for byte and the host's with the SIL's.
 4. The integration skeleton (firmware/targets/cortex-m4/app) runs under QEMU on the frames and
    references of a timer-released run; its transmitted frames and final counters are compared
-   with the ones the SIL node packed.
+   with the ones the SIL node packed. The skeleton sends the ECU's mode, the bench's ECU node
+   always RUN: where they differ (a DEGRADED step) the expected frame is re-packed with the ECU's
+   mode by the host replayer, and ``node_mode_overrides`` counts such frames.
 
 ``run_pil()`` returns ``{"vectors", "mismatches", "first_mismatch", ...}``; ``main()`` prints it as
 JSON (exit 0 when there is no mismatch, 1 when there is one, 2 when a tool is missing or a build
@@ -25,7 +27,6 @@ import argparse
 import contextlib
 import dataclasses
 import json
-import os
 import shutil
 import struct
 import subprocess
@@ -68,7 +69,8 @@ APP_OPS: dict[str, tuple[int, int]] = {  # name -> (op code, words)
     "app_end": (0x44, 0),
     "app_tx": (0x50, 4),  # output: id, len, data[0..3], data[4..7]
     "app_counters": (0x51, 8),  # output: ecu_can_counters_t
-    "app_timing": (0x52, 9),  # output: timed releases, task ticks lo/hi, max, rx irqs, rx ticks lo/hi, errors, stack bytes
+    # output: timed releases, task ticks lo/hi, max, rx irqs, rx ticks lo/hi, errors, stack bytes
+    "app_timing": (0x52, 9),
 }
 FRAME_IDS = {"can_pack_valve": 0x100, "can_pack_status1": 0x300, "can_pack_status2": 0x301}
 DEFAULT_RUNS: tuple[tuple[str, str], ...] = (("step", "arrival"), ("force-step", "timer"))
@@ -122,7 +124,7 @@ class _RecordingLib:
 
     def __init__(self, lib: Any, ffi: Any, seg: Segment) -> None:
         self._lib, self._ffi, self._seg = lib, ffi, seg
-        self._sens = ffi.new("ecu_can_sensors_t *") if _has_type(ffi, "ecu_can_sensors_t") else None
+        self._sens: Any = ffi.new("ecu_can_sensors_t *") if _has_type(ffi, "ecu_can_sensors_t") else None
 
     def _add(self, name: str, args: Sequence[int], res: Sequence[int]) -> None:
         code, n_in, n_out = OPS[name]
@@ -180,7 +182,7 @@ class _RecordingLib:
 def _has_type(ffi: Any, name: str) -> bool:
     try:
         ffi.typeof(name)
-    except Exception:  # noqa: BLE001 - cffi raises CDefError / FFIError
+    except Exception:  # cffi raises CDefError / FFIError
         return False
     return True
 
@@ -217,12 +219,16 @@ def _recording(seg: Segment) -> Iterator[list[Any]]:
     def make_can_layer(backend: str, stale_us: int = 3000) -> Any:
         layer = CCanLayer(stale_us)
         c = layer.ecu.cfg
-        seg.records.append((OPS["can_init"][0], (c.stale_timeout_us, c.x_l_abs_max_raw & M32, c.p_min_raw, c.p_max_raw), (0,)))
+        cfg = (c.stale_timeout_us, c.x_l_abs_max_raw & M32, c.p_min_raw, c.p_max_raw)
+        seg.records.append((OPS["can_init"][0], cfg, (0,)))
         layer.lib = _RecordingLib(layer.lib, layer.ffi, seg)
         layers.append(layer)
         return layer
 
-    with mock.patch.object(bus_bench, "make_ecu", make_ecu), mock.patch.object(bus_bench, "make_can_layer", make_can_layer):
+    with (
+        mock.patch.object(bus_bench, "make_ecu", make_ecu),
+        mock.patch.object(bus_bench, "make_can_layer", make_can_layer),
+    ):
         yield layers
 
 
@@ -276,16 +282,21 @@ def parse_output(data: bytes, magic: bytes = MAGIC_OUT) -> list[tuple[int, tuple
     return out
 
 
-def compare(expected: Sequence[tuple[int, tuple[int, ...]]], got: Sequence[tuple[int, tuple[int, ...]]], what: str) -> tuple[int, dict[str, Any] | None]:
+OutRecord = tuple[int, tuple[int, ...]]  # op code, result words
+
+
+def compare(expected: Sequence[OutRecord], got: Sequence[OutRecord], what: str) -> tuple[int, dict[str, Any] | None]:
     """(number of records that differ, counting missing/extra ones; the first difference)."""
     bad, first = abs(len(expected) - len(got)), None
     for i, (e, g) in enumerate(zip(expected, got, strict=False)):
         if e != g:
             bad += 1
             if first is None:
-                first = {"comparison": what, "record": i, "op": _op_name(e[0]), "expected": list(e[1]), "got": [g[0], *g[1]] if g[0] != e[0] else list(g[1])}
+                g_words = [g[0], *g[1]] if g[0] != e[0] else list(g[1])
+                first = {"comparison": what, "record": i, "op": _op_name(e[0]), "expected": list(e[1]), "got": g_words}
     if first is None and len(expected) != len(got):
-        first = {"comparison": what, "record": min(len(expected), len(got)), "op": None, "expected": len(expected), "got": len(got)}
+        n = min(len(expected), len(got))
+        first = {"comparison": what, "record": n, "op": None, "expected": len(expected), "got": len(got)}
     return bad, first
 
 
@@ -294,14 +305,14 @@ def _op_name(code: int) -> str:
 
 
 # -- the application skeleton's stimulus and expected transmissions ----------------------------
-def app_stimulus(seg: Segment, phase_us: int = 500, period_us: int = 1000) -> tuple[bytes, list[tuple[int, tuple[int, ...]]]]:
+def app_stimulus(seg: Segment, phase_us: int = 500, period_us: int = 1000) -> tuple[bytes, list[OutRecord]]:
     """Frames, releases and references of a timer-released run for the skeleton, and the frames
     (then the counters) the SIL node transmitted, in the app's output format."""
     if seg.release != "timer":
         raise PilError("the application skeleton runs timer-released recordings")
     code = {name: c for name, (c, _) in APP_OPS.items()}
     recs: list[tuple[int, Sequence[int]]] = [(code["app_start"], (phase_us, period_us))]
-    tx: list[tuple[int, tuple[int, ...]]] = []
+    tx: list[OutRecord] = []
     by_code = {c: n for n, (c, _, _) in OPS.items()}
     for op, args, res in seg.records:
         name = by_code[op]
@@ -372,7 +383,9 @@ def _host(exe: Path, inp: Path, out: Path) -> int:
     return subprocess.run([str(exe), str(inp), str(out)], capture_output=True, timeout=120).returncode
 
 
-def run_pil(runs: Sequence[tuple[str, str]] = DEFAULT_RUNS, duration: float | None = None, work: Path | None = None) -> dict[str, Any]:
+def run_pil(
+    runs: Sequence[tuple[str, str]] = DEFAULT_RUNS, duration: float | None = None, work: Path | None = None
+) -> dict[str, Any]:
     """Record, replay on the host and under QEMU, run the skeleton, compare; figures as a dict."""
     exes = build()
     rec = record(runs, duration)
@@ -391,12 +404,16 @@ def run_pil(runs: Sequence[tuple[str, str]] = DEFAULT_RUNS, duration: float | No
         bad_hs, first_hs = compare(sil, host, "host replayer vs SIL (cffi)")
         bad_qh, first_qh = compare(host, parse_output(q_out.read_bytes()), "QEMU vs host replayer")
         identical = h_out.read_bytes() == q_out.read_bytes()
-        app = _run_app(exes["app"], rec, wdir)
+        app = run_app(exes["app"], exes["host_replay"], rec, wdir)
     firsts = [f for f in (first_hs, first_qh, app["first_mismatch"]) if f is not None]
     return {
         "vectors": len(rec.records),
         "steps": rec.steps,
-        "runs": [{"scenario": s.scenario, "release": s.release, "records": len(s.records), "steps": s.steps, "diverged": s.diverged} for s in rec.segments],
+        "runs": [
+            {"scenario": s.scenario, "release": s.release, "records": len(s.records), "steps": s.steps}
+            | {"diverged": s.diverged}
+            for s in rec.segments
+        ],
         "mismatches": bad_hs + bad_qh + app["mismatches"],
         "first_mismatch": firsts[0] if firsts else None,
         "host_vs_sil_mismatches": bad_hs,
@@ -406,12 +423,43 @@ def run_pil(runs: Sequence[tuple[str, str]] = DEFAULT_RUNS, duration: float | No
     }
 
 
-def _run_app(elf: Path, rec: Recording, wdir: Path) -> dict[str, Any]:
+def with_ecu_mode(seg: Segment) -> tuple[list[Record], int]:
+    """The segment's calls with the mode argument of every pack call set to the mode the ECU
+    reported in the step before it (the skeleton sends the ECU's mode; the bench's ECU node sends
+    RUN whatever the mode); and the number of calls that changed."""
+    out: list[Record] = []
+    mode, changed = None, 0
+    for op, args, res in seg.records:
+        if op == OPS["ecu_step"][0]:
+            mode = res[12]
+        elif mode is not None and op in (OPS["can_pack_valve"][0], OPS["can_pack_status1"][0]):
+            i = 1 if op == OPS["can_pack_valve"][0] else 0
+            if args[i] != mode:
+                args = (*args[:i], mode, *args[i + 1 :])
+                changed += 1
+        out.append((op, args, res))
+    return out, changed
+
+
+def run_app(elf: Path, host_replay: Path, rec: Recording, wdir: Path) -> dict[str, Any]:
+    """The skeleton under QEMU on the first timer-released run; its frames against the SIL's.
+
+    Expected frames: the SIL's pack results, re-packed by the host replayer where the ECU's mode
+    differs from the RUN the node sent (``node_mode_overrides`` counts those calls)."""
     timer = [s for s in rec.segments if s.release == "timer"]
     if not timer:
         return {"frames": 0, "mismatches": 0, "first_mismatch": None, "exit_code": None}
+    seg = timer[0]
+    records, overrides = with_ecu_mode(seg)
+    vec, ref_out = wdir / "app_expected.bin", wdir / "app_expected.out"
+    vec.write_bytes(vector_bytes(records))
+    if _host(host_replay, vec, ref_out) != 0:
+        raise PilError("host replayer failed on the skeleton's expected calls")
+    replayed = parse_output(ref_out.read_bytes())
+    fixed = [(op, a, r) for (op, a, _), (_, r) in zip(records, replayed, strict=True)]
+    seg_fixed = Segment(seg.scenario, seg.release, fixed)
     inp, out = wdir / "app.bin", wdir / "app.out"
-    data, expected = app_stimulus(timer[0])
+    data, expected = app_stimulus(seg_fixed)
     inp.write_bytes(data)
     # -icount shift=3,sleep=off: the idle time to the next SysTick is skipped (deterministic)
     rc = qemu(elf, inp, out, icount="shift=3,sleep=off")
@@ -423,20 +471,31 @@ def _run_app(elf: Path, rec: Recording, wdir: Path) -> dict[str, Any]:
         bad = max(bad, 1)
         first = first or {"comparison": "application skeleton", "exit_code": rc}
     res: dict[str, Any] = {
-        "scenario": timer[0].scenario,
+        "scenario": seg.scenario,
         "frames": sum(1 for op, _ in expected if op == APP_OPS["app_tx"][0]),
+        "node_mode_overrides": overrides,
         "exit_code": rc,
         "mismatches": bad,
         "first_mismatch": first,
     }
     if timing:
         w = timing[0]
-        res["timing_ticks"] = {"releases": w[0], "task": w[1] | w[2] << 32, "task_max": w[3], "rx_irqs": w[4], "rx": w[5] | w[6] << 32, "errors": w[7], "stack_bytes": w[8]}
+        res["timing_ticks"] = {
+            "releases": w[0],
+            "task": w[1] | w[2] << 32,
+            "task_max": w[3],
+            "rx_irqs": w[4],
+            "rx": w[5] | w[6] << 32,
+            "errors": w[7],
+            "stack_bytes": w[8],
+        }
     return res
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="aseha firmware pil", description="Firmware on a Cortex-M4 under QEMU vs the host build.")
+    ap = argparse.ArgumentParser(
+        prog="aseha firmware pil", description="Firmware on a Cortex-M4 under QEMU vs the host build."
+    )
     ap.add_argument("--json", action="store_true", help="print the result as JSON (default: a summary)")
     ap.add_argument("--keep", type=Path, default=None, help="write the vector and output files to this directory")
     args = ap.parse_args(argv)
@@ -451,8 +510,11 @@ def main(argv: list[str] | None = None) -> int:
         print(json.dumps(res))
     else:
         print(f"PIL: {res['vectors']} vectors ({res['steps']} ECU steps), {res['mismatches']} mismatches")
-        print(f"  host replayer vs SIL: {res['host_vs_sil_mismatches']}, QEMU vs host: {res['qemu_vs_host_mismatches']}")
-        print(f"  application skeleton: {res['app']['frames']} frames, {res['app']['mismatches']} mismatches")
+        hs, qh = res["host_vs_sil_mismatches"], res["qemu_vs_host_mismatches"]
+        print(f"  host replayer vs SIL: {hs}, QEMU vs host: {qh}")
+        app = res["app"]
+        print(f"  application skeleton: {app['frames']} frames, {app['mismatches']} mismatches")
+        print(f"  ({app.get('node_mode_overrides', 0)} frames where the bench's node sent RUN for another ECU mode)")
         if res["first_mismatch"]:
             print(f"  first mismatch: {json.dumps(res['first_mismatch'])}")
     return 0 if res["mismatches"] == 0 else 1

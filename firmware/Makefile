@@ -146,6 +146,44 @@ misra:
 	$(CPPCHECK) --version
 	$(CPPCHECK) $(MISRA_FLAGS) $(MISRA_SRC)
 
+# ---- PIL: Cortex-M4 under QEMU (targets/cortex-m4, README.md there) -------------------------
+#   make pil        host replayer + M4 replayer, bench and application skeleton (OPT=O2|Os)
+#   make pil-size   arm-none-eabi-size of the M4 programs and of the ECU task alone
+.PHONY: pil pil-size
+pil:
+	$(MAKE) -C targets/cortex-m4 all
+
+pil-size:
+	$(MAKE) -C targets/cortex-m4 size
+
+# ---- fuzzing: libFuzzer harness (fuzz/, README.md there) ------------------------------------
+#   make fuzz FUZZ_SECONDS=N   build and fuzz for N s (default 60), corpus in build/fuzz/corpus;
+#                              FUZZ_RUNS=M stops after M executions, FUZZ_ARGS=... more options
+#   make fuzz-regress          replay fuzz/regressions/* and fuzz/corpus/* once (no fuzzing)
+FUZZ_CC      ?= clang
+FUZZ_SECONDS ?= 60
+FUZZ_RUNS    ?= -1
+FUZZ_ARGS    ?=
+FUZZ_DIR     := $(BUILD)/fuzz
+FUZZ_BIN     := $(FUZZ_DIR)/fuzz_ecu
+FUZZ_SAN     := -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all
+FUZZ_CFLAGS  := $(WARN) -O1 -g -fno-omit-frame-pointer
+.PHONY: fuzz fuzz-build fuzz-regress
+
+fuzz-build: $(FUZZ_BIN)
+
+$(FUZZ_BIN): fuzz/fuzz_ecu.c $(ALL_SRCS) $(HDRS)
+	@mkdir -p $(@D)
+	$(FUZZ_CC) $(CPPFLAGS) $(FUZZ_CFLAGS) $(FUZZ_SAN) fuzz/fuzz_ecu.c $(ALL_SRCS) -o $@
+
+fuzz: $(FUZZ_BIN)
+	@mkdir -p $(FUZZ_DIR)/corpus $(FUZZ_DIR)/artifacts
+	$(FUZZ_BIN) -max_total_time=$(FUZZ_SECONDS) -runs=$(FUZZ_RUNS) -print_final_stats=1 \
+	    -artifact_prefix=$(FUZZ_DIR)/artifacts/ $(FUZZ_ARGS) $(FUZZ_DIR)/corpus fuzz/corpus
+
+fuzz-regress: $(FUZZ_BIN)
+	$(FUZZ_BIN) $(wildcard fuzz/regressions/*.bin) $(wildcard fuzz/corpus/*)
+
 # ---- misc ----------------------------------------------------------------------------------
 clean:
 	rm -rf $(BUILD)

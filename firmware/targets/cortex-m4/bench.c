@@ -20,8 +20,9 @@
  *      aseha_model_gamma (called inside dblf_cfbc_step) timed again on copies of the model and
  *      terms taken just before dblf_cfbc_step, so that the controller can be reported without it.
  *   B's u must equal A's every step (counted in "b_mismatch").
- * Steps are split into "dz" (P_L inside PABESO's deadzone: w = w_min, no new gains) and "ad"
- * (adapting: |P_L - P_nom| >= delta_P, the tanh branch and new gains).
+ * Steps are split into "dz" (P_L inside PABESO's deadzone and w = w_min: no tanh, no new gains)
+ * and "ad" (adapting: |P_L - P_nom| >= delta_P, the tanh branch, or w != w_min, w_opt still
+ * moving: new gains).
  * Output: text lines "name value" (sums of ticks and call counts).
  */
 #include <stdint.h>
@@ -166,7 +167,7 @@ static void do_step(const uint32_t *w)
         const uint32_t t1 = SYST_CVR;
         dev = (int64_t)out.P_L - (int64_t)g_a.cfg->obs.P_nom;
         dev = (dev < 0) ? -dev : dev;
-        adapting = (dev >= (int64_t)g_a.cfg->obs.delta_P) ? 1 : 0;
+        adapting = ((dev >= (int64_t)g_a.cfg->obs.delta_P) || (out.w != g_a.cfg->obs.w_min)) ? 1 : 0;
         g_ticks[M_STEP_DZ + (uint32_t)adapting] += (uint64_t)((t0 - t1) & SYST_MASK);
         g_count[M_STEP_DZ + (uint32_t)adapting]++;
     }
