@@ -16,7 +16,7 @@ from typing import NoReturn
 
 import pytest
 
-from ecu_emulator.firmware_build import FIRMWARE_DIR
+from ecu_emulator.ecu.sil.build import FIRMWARE_DIR
 
 FUZZ = FIRMWARE_DIR / "fuzz"
 BIN = FIRMWARE_DIR / "build" / "fuzz" / "fuzz_ecu"

@@ -1,5 +1,6 @@
 """``aseha firmware size``: text/data/bss of the Cortex-M4 build (make -C firmware m4 +
-arm-none-eabi-size)."""
+arm-none-eabi-size); ``aseha firmware pil``: the firmware on a Cortex-M4 under QEMU, compared
+output word for output word with the host build (``ecu_emulator.pil``)."""
 
 from __future__ import annotations
 
@@ -16,6 +17,16 @@ def add_parser(sub: Any) -> None:
     fsz = fws.add_parser("size", help="text/data/bss of the Cortex-M4 build (make -C firmware m4 + arm-none-eabi-size)")
     fsz.add_argument("--json", action="store_true", help="print one JSON object")
     fsz.set_defaults(func=cmd_size)
+    fpil = fws.add_parser("pil", help="record SIL runs, replay them on the Cortex-M4 under QEMU, compare")
+    fpil.add_argument("--json", action="store_true", help="print one JSON object")
+    fpil.add_argument("--keep", default=None, help="write the vector and output files to this directory")
+    fpil.set_defaults(func=cmd_pil)
+
+
+def cmd_pil(a: argparse.Namespace) -> int:
+    from ecu_emulator import pil
+
+    return pil.main((["--json"] if a.json else []) + (["--keep", a.keep] if a.keep else []))
 
 
 def cmd_size(a: argparse.Namespace) -> int:
