@@ -57,7 +57,9 @@ def inputs(ffi, n: int):  # type: ignore[no-untyped-def]
         arr[k].x_d = round(x * 2**31)
         arr[k].v_d = round(0.05 * math.pi * math.cos(math.pi * t) * 2**29)
         arr[k].a_d = round(-(math.pi**2) * x * 2**22)
-        arr[k].tick = k
+        arr[k].k, arr[k].r_us, arr[k].have_sample = k, 1000 * k, 1
+        arr[k].echo_valid = arr[k].echo_age_valid = 1 if k > 0 else 0
+        arr[k].echo_src, arr[k].echo_age_us = max(k - 1, 0), 1000
     return arr
 
 

@@ -182,7 +182,7 @@ def test_instructions_per_step_regression_guard() -> None:
 
 
 def test_generator_reads_the_observer_formats_from_pabeso_h(tmp_path: Path) -> None:
-    from ecu_emulator import fw_config
+    from ecu_emulator.ecu.sil import fw_config
 
     f = fw_config.header_formats()
     # the RK4 increment formats are the state formats plus the extra bits (pabeso.h), as used

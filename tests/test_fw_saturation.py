@@ -1,5 +1,5 @@
-"""The firmware never wraps: extreme but valid inputs stay in range, out-of-range inputs are
-saturated and flagged, and the C unit test (firmware/tests/test_ecu.c: extremes, error bounds of the
+"""The firmware never wraps: extreme but valid inputs stay in range, an out-of-range sample is
+not used (the slot is bridged) and flagged, and the C unit test (firmware/tests/test_ecu.c: extremes, error bounds of the
 lean primitives, a random soak over the whole int32 input space) passes under
 -fsanitize=undefined,address (``make -C firmware test``), so no operation overflows.
 
@@ -24,7 +24,9 @@ from ecu_emulator.ecu.sil.fw_config import build_config
 
 I32 = st.integers(-(2**31), 2**31 - 1)
 F_XL, F_PP, F_PR, F_BARRIER, F_U_SAT, F_GAMMA0 = 0x1, 0x2, 0x4, 0x8, 0x10, 0x20
+F_BRIDGED = 0x400
 MODE_INIT, MODE_RUN, MODE_DEGRADED = 0, 1, 2
+T_US = 1000
 
 
 class Ecu:
@@ -43,43 +45,47 @@ class Ecu:
         lib.ecu_reset(self.e, list(z0))
 
     def step(self, tick: int = 0, **kw: int) -> Any:
+        """One release of slot ``tick`` with a sample, released at its slot, the echo naming the
+        previous slot's command in effect for one period (no delay); ``kw`` overrides fields."""
         i = self.i
         i.x_L_nm, i.p_p_pa, i.p_r_pa = 1000, 5_600_000, 12_000_000
         i.x_d = i.v_d = i.a_d = i.j_d = 0
-        i.tick = tick
+        i.k, i.r_us, i.have_sample = tick, tick * T_US, 1
+        i.echo_valid = i.echo_age_valid = 1 if tick > 0 else 0
+        i.echo_src, i.echo_age_us = max(tick - 1, 0), T_US
         for k, v in kw.items():
             setattr(i, k, v)
         self.fw.lib.ecu_step(self.e, self.i, self.o)
         return self.o
 
 
-def _same(a: dict[str, int], b: dict[str, int]) -> tuple[Any, Any]:
-    """Two fresh ECUs in the same state stepped with inputs a and b."""
-    ea, eb = Ecu(), Ecu()
-    oa, ob = ea.step(**a), eb.step(**b)
-    for f in ("u_nA", "k", "xi1", "w", "P_L", "gamma"):
-        assert getattr(oa, f) == getattr(ob, f), f
-    assert list(ea.e.obs.z) == list(eb.e.obs.z)
-    return oa, ob
-
-
 @pytest.mark.parametrize(
-    ("field", "bad", "limit", "flag"),
+    ("field", "bad", "flag"),
     [
-        ("x_L_nm", 100_000_001, 100_000_000, F_XL),
-        ("x_L_nm", 2**31 - 1, 100_000_000, F_XL),
-        ("x_L_nm", -(2**31), -100_000_000, F_XL),
-        ("p_p_pa", -1, 0, F_PP),
-        ("p_p_pa", -(2**31), 0, F_PP),
-        ("p_p_pa", 25_000_001, 25_000_000, F_PP),
-        ("p_r_pa", 2**31 - 1, 25_000_000, F_PR),
-        ("p_r_pa", -400, 0, F_PR),
+        ("x_L_nm", 100_000_001, F_XL),
+        ("x_L_nm", 2**31 - 1, F_XL),
+        ("x_L_nm", -(2**31), F_XL),
+        ("p_p_pa", -1, F_PP),
+        ("p_p_pa", -(2**31), F_PP),
+        ("p_p_pa", 25_000_001, F_PP),
+        ("p_r_pa", 2**31 - 1, F_PR),
+        ("p_r_pa", -400, F_PR),
     ],
 )
-def test_out_of_range_inputs_saturate_and_are_flagged(field: str, bad: int, limit: int, flag: int) -> None:
-    oa, ob = _same({field: bad}, {field: limit})
-    assert oa.flags & flag and not ob.flags & flag
-    assert oa.mode == MODE_DEGRADED and ob.mode == MODE_RUN
+def test_out_of_range_sample_is_bridged_and_flagged(field: str, bad: int, flag: int) -> None:
+    """After a good first sample, an out-of-range value makes the slot a bridged one: the same
+    command and estimate as a release without a sample, the range flag set, mode DEGRADED."""
+    ea, eb = Ecu(), Ecu()
+    ea.step(0)
+    eb.step(0)
+    oa, ob = ea.step(1, **{field: bad}), eb.step(1, have_sample=0)
+    for f in ("u_nA", "k", "xi1", "w", "P_L", "gamma", "horizon_us", "mode"):
+        assert getattr(oa, f) == getattr(ob, f), f
+    assert list(ea.e.obs.z) == list(eb.e.obs.z)
+    assert oa.flags & flag and oa.flags & F_BRIDGED and not ob.flags & flag
+    assert oa.mode == MODE_DEGRADED
+    # at the range limit the sample is used
+    assert not Ecu().step(0, **{field: {F_XL: 100_000_000, F_PP: 25_000_000, F_PR: 0}[flag]}).flags & flag
 
 
 def test_mode_init_then_run() -> None:
@@ -105,8 +111,11 @@ def test_extreme_valid_inputs_stay_in_range(x_nm: int, p_p: int, p_r: int, z4: i
         assert cfg.obs.w_min <= o.w <= cfg.obs.w_max
         assert not o.flags & (F_XL | F_PP | F_PR)
         if t == 0:
-            # k = k0 + mu_c |z4| + k_inf at t = 0: 0.05 + 0.2047 + 0.008 m, not wrapped
-            want = DEFAULT.controller.k0 + DEFAULT.controller.mu_c * 2047 + DEFAULT.controller.k_inf
+            # k = k0 (1 - lambda_c d0) + mu_c |z4| + k_inf at t = 0 (nothing measured yet: the
+            # horizon is d0): 0.05 x 0.9975 + 0.2047 + 0.008 m, not wrapped
+            cp = DEFAULT.controller
+            want = cp.k0 * (1.0 - cp.lambda_c * DEFAULT.ecu.d0_us * 1e-6) + cp.mu_c * 2047 + cp.k_inf
+            assert o.horizon_us == DEFAULT.ecu.d0_us
             assert abs(o.k / 2**31 - want) < 1e-8
 
 
@@ -128,25 +137,36 @@ def test_no_flow_means_no_current() -> None:
 @given(st.lists(st.tuples(I32, I32, I32, I32, I32, I32, I32), min_size=1, max_size=8), st.tuples(I32, I32, I32, I32))
 def test_any_int32_input_gives_a_bounded_output(steps: list[tuple[int, ...]], z0: tuple[int, int, int, int]) -> None:
     e = Ecu(z0)
+    seen = False
     for t, (x, pp, pr, xd, vd, ad, jd) in enumerate(steps):
         o = e.step(t, x_L_nm=x, p_p_pa=pp, p_r_pa=pr, x_d=xd, v_d=vd, a_d=ad, j_d=jd)
-        assert abs(o.u_nA) <= e.cfg.ctl.u_max_nA and o.k >= e.cfg.ctl.k_min
+        bad = bool(o.flags & (F_XL | F_PP | F_PR))
+        seen = seen or not bad
+        assert bool(o.flags & F_BRIDGED) == bad
+        assert abs(o.u_nA) <= e.cfg.ctl.u_max_nA
+        if not seen:  # no usable sample yet: the safe command, nothing computed
+            assert o.mode == MODE_INIT and o.u_nA == e.cfg.tim.u_safe_nA
+            continue
+        assert o.k >= e.cfg.ctl.k_min
         assert e.cfg.obs.w_min <= o.w <= e.cfg.obs.w_max
-        assert (o.mode == MODE_DEGRADED) == bool(o.flags & (F_XL | F_PP | F_PR))
+        assert o.mode == (MODE_DEGRADED if bad else MODE_RUN)
 
 
 def test_sil_boundary_saturates_non_finite_and_huge_values() -> None:
-    from ecu_emulator.ecu.interface import Reference
+    from ecu_emulator.ecu.interface import Reference, TaskInput
     from ecu_emulator.ecu.sil.task import SilEcu
     from plant_sim.sensors import Measurement
 
     sup.firmware()
     ecu = SilEcu(DEFAULT, "PABESO", "DBLF-CFBC")
     ecu.reset((0.0, 0.0, 0.0, 0.0))
-    out = ecu.step(0.0, Reference(0.0, 0.0, 0.0, 0.0), Measurement(float("nan"), 1e30, -float("inf")))
-    assert ecu.flags & (F_PP | F_PR) and abs(out.u) <= DEFAULT.controller.u_max
-    out = ecu.step(1e-3, Reference(5.0, 1e9, 0.0, 0.0), Measurement(3.0, 2e7, 2e7))
-    assert ecu.flags & F_XL and ecu.mode == MODE_DEGRADED and abs(out.u) <= DEFAULT.controller.u_max
+    r0 = Reference(0.0, 0.0, 0.0, 0.0)
+    out = ecu.task(TaskInput(0, r0, 0, Measurement(float("nan"), 1e30, -float("inf"))))
+    assert ecu.flags & (F_PP | F_PR) and out.u == DEFAULT.ecu.u_safe and out.mode == MODE_INIT
+    out = ecu.task(TaskInput(1, r0, 1000, Measurement(0.0, 5.6e6, 12e6)))
+    assert out.mode == MODE_RUN
+    out = ecu.task(TaskInput(2, Reference(5.0, 1e9, 0.0, 0.0), 2000, Measurement(3.0, 2e7, 2e7)))
+    assert ecu.flags & F_XL and out.mode == MODE_DEGRADED and abs(out.u) <= DEFAULT.controller.u_max
 
 
 def test_c_unit_tests_pass_under_ubsan_and_asan() -> None:

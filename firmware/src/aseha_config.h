@@ -121,6 +121,21 @@ typedef struct
     aseha_comp_cfg_t c2; /**< compensator v2 (Q22)                                         */
 } aseha_ctl_cfg_t;
 
+/** Timing of the task: delay compensation (ecu_timing, fast_est) and the mode machine. */
+typedef struct
+{
+    uint32_t delay_comp; /**< 1: predict across the measured delay; 0: the paper's task (H = 0) */
+    int32_t T_us;        /**< Q0 us      sample period (slot length), 1..3900                 */
+    int32_t d0_us;       /**< Q0 us      delay assumed until an echo has measured one (>= 0)  */
+    int32_t h_max_us;    /**< Q0 us      largest horizon H (firmware guard: 16 T)             */
+    uint32_t n_fault;    /**< missed slots (bridged, DEGRADED) before FAULT, >= 1             */
+    uint32_t m_recover;  /**< consecutive samples in FAULT before RUN again, >= 1            */
+    int32_t u_safe_nA;   /**< Q0 nA      valve command in FAULT (and before the first sample) */
+    int32_t fe_3p;       /**< Q19 1/s    3 p      (p: triple error pole of the fast estimator) */
+    int32_t fe_3p2;      /**< Q10 1/s^2  3 p^2                                                */
+    int32_t fe_p3;       /**< Q2 1/s^3   p^3                                                  */
+} aseha_timing_cfg_t;
+
 /** Everything the ECU task needs. */
 typedef struct
 {
@@ -130,6 +145,7 @@ typedef struct
     aseha_model_cfg_t model;
     aseha_obs_cfg_t obs;
     aseha_ctl_cfg_t ctl;
+    aseha_timing_cfg_t tim;
 } aseha_config_t;
 
 /** Status flags (bitfield of the ECU output, OR of what happened this tick). */
@@ -143,9 +159,13 @@ typedef struct
 #define ASEHA_F_OBS_SAT    0x0080U /**< an observer state or signal saturated               */
 #define ASEHA_F_K_MIN      0x0100U /**< k below k_min: clamped                              */
 #define ASEHA_F_TICK_GAP   0x0200U /**< tick not consecutive: exp(-lambda_c t) recomputed   */
+#define ASEHA_F_BRIDGED    0x0400U /**< no usable sample for this slot: bridged             */
+#define ASEHA_F_SLOT_GAP   0x0800U /**< more than ECU_GAP_MAX slots since the last release  */
+#define ASEHA_F_H_MAX      0x1000U /**< predicted horizon above h_max_us: clamped           */
+#define ASEHA_F_RESTART    0x2000U /**< FAULT -> RUN: controller and barrier restarted      */
 
 /** Layout version of aseha_config_t (bumped with every change of the struct). */
-#define ASEHA_CONFIG_VERSION 1U
+#define ASEHA_CONFIG_VERSION 2U
 
 /** The default parameter set (generated: aseha_config_default.c). */
 extern const aseha_config_t aseha_config_default;

@@ -9,7 +9,7 @@
 #include "aseha_config.h"
 
 const aseha_config_t aseha_config_default = {
-    .version = 1U,
+    .version = 2U,
     .x_max_nm = 100000000, /* Q0 nm: 100000000 */
     .p_max_pa = 25000000, /* Q0 Pa: 25000000 */
     .model = {
@@ -97,5 +97,17 @@ const aseha_config_t aseha_config_default = {
             .b0 = 547016175, /* Q39 s: 0.000995016626 */
             .b1 = 273963933, /* Q39 s: 0.000498337491 */
         },
+    },
+    .tim = {
+        .delay_comp = 1U,
+        .T_us = 1000, /* Q0 us: 1000 */
+        .d0_us = 500, /* Q0 us: 500 */
+        .h_max_us = 16000, /* Q0 us: 16000 */
+        .n_fault = 20U,
+        .m_recover = 20U,
+        .u_safe_nA = 0, /* Q0 nA: 0 */
+        .fe_3p = 471859200, /* Q19 1/s: 900 */
+        .fe_3p2 = 276480000, /* Q10 1/s^2: 270000 */
+        .fe_p3 = 108000000, /* Q2 1/s^3: 27000000 */
     },
 };

@@ -114,3 +114,17 @@ void aseha_model_step(aseha_model_t *m, int32_t x_q31, int32_t p_p_pa, int32_t p
     (void)aseha_model_gamma(m, t, 1);
     (void)aseha_model_gamma(m, t, 0);
 }
+
+int32_t aseha_model_gamma_of(aseha_model_t *m, aseha_terms_t *t, int32_t u_nA)
+{
+    int32_t g;
+    if (u_nA >= 0)
+    {
+        g = ((t->valid & ASEHA_TERMS_GPOS) != 0U) ? t->gamma_pos : aseha_model_gamma(m, t, 1);
+    }
+    else
+    {
+        g = ((t->valid & ASEHA_TERMS_GNEG) != 0U) ? t->gamma_neg : aseha_model_gamma(m, t, 0);
+    }
+    return g;
+}

@@ -113,4 +113,16 @@ void aseha_model_base(const aseha_model_t *m, int32_t x_q31, int32_t p_p_pa, int
  */
 int32_t aseha_model_gamma(aseha_model_t *m, aseha_terms_t *t, int positive);
 
+/**
+ * @brief  gamma_u(u) of the terms: gamma_pos for u >= 0, gamma_neg for u < 0, computed with
+ *         aseha_model_gamma() only if the terms do not hold it yet (t->valid).
+ * @param[in,out] m     instance (square-root seeds, when a gamma is computed).
+ * @param[in,out] t     terms of aseha_model_base() (the computed gamma is cached in them).
+ * @param[in]     u_nA  Q0 nA  the command whose direction selects the gamma.
+ * @return gamma_u in Q38 (m/s^3)/nA.
+ *
+ * <b>Scaling and overflow behaviour:</b> as aseha_model_gamma().
+ */
+int32_t aseha_model_gamma_of(aseha_model_t *m, aseha_terms_t *t, int32_t u_nA);
+
 #endif /* ASEHA_MODEL_H */

@@ -6,7 +6,6 @@
 #include "dblf_cfbc.h"
 
 #include "fixmath.h"
-#include "fixmath.h"
 
 /* exp(-x) is 0 in Q30 for x >= 22 (fixmath.h: fx_exp_neg_q30). */
 #define CTL_EXP_ZERO_Q16 ((uint64_t)22U << 16U)
@@ -43,6 +42,8 @@ void dblf_cfbc_reset(dblf_cfbc_t *c)
     comp_reset(&c->c2);
     c->E = FX_ONE_Q30;
     c->Er = 0;
+    c->k0 = c->cfg->k0;
+    c->t0_tick = 0U;
     c->last_tick = 0U;
     c->have_tick = 0U;
 }
@@ -109,7 +110,8 @@ static int32_t ctl_decay(dblf_cfbc_t *c, uint32_t tick, uint32_t *fl)
         /* first tick or a gap: E = exp(-lambda_c T tick), lambda_c T Q36 x tick -> Q16
          * (rounded; fx_exp_neg_q30 takes Q16, so E is exact at tick 0 and within 2^-17
          * relative after a gap; the per-tick decay then continues from it) */
-        const uint64_t prod = (uint64_t)(uint32_t)cfg->lambda_T * (uint64_t)tick; /* < 2^63 */
+        const uint64_t prod = (uint64_t)(uint32_t)cfg->lambda_T
+                              * (uint64_t)(tick - c->t0_tick); /* < 2^63 */
         const uint64_t arg = (prod + 0x80000U) >> 20U;
         c->E = (arg >= CTL_EXP_ZERO_Q16) ? 0 : fx_exp_neg_q30((int32_t)arg);
         c->Er = 0;
@@ -128,21 +130,29 @@ static int32_t ctl_decay(dblf_cfbc_t *c, uint32_t tick, uint32_t *fl)
 }
 
 /* ---- eq. 12: k = k0 exp(-lambda_c t) + mu_c |z4| + k_inf and k', clamped at k_min ---- */
-static void ctl_barrier_k(dblf_cfbc_t *c, uint32_t tick, const pabeso_est_t *est, dblf_out_t *w,
-                          uint32_t *fl)
+static void ctl_barrier_k(dblf_cfbc_t *c, uint32_t tick, int32_t h, const pabeso_est_t *est,
+                          dblf_out_t *w, uint32_t *fl)
 {
     const aseha_ctl_cfg_t *cfg = c->cfg;
     int32_t k;
     int32_t k_dot;
     if (cfg->adaptive != 0U)
     {
-        const int32_t E = ctl_decay(c, tick, fl);       /* Q30 */
-        const int64_t dec = fx_mul_rs(cfg->k0, E, 30U); /* Q31 m */
+        const int32_t E = ctl_decay(c, tick, fl); /* Q30 */
+        int64_t dec = fx_mul_rs(c->k0, E, 30U);   /* Q31 m */
         const int32_t az4 = (est->z[3] < 0) ? fx_sat32(-(int64_t)est->z[3]) : est->z[3];
         const int64_t mz = fx_mul_rs(cfg->mu_c, az4, 31U); /* Q42 x Q20 -> Q31 */
         /* mu_c sign(z4) z4' with z4' = l4 w^4 e1: Q42 x Q16 = Q58 -> Q29 */
         const int64_t kr = fx_mul_rs(cfg->mu_c, est->ge4, 29U);
-        int64_t kd = -fx_mul_rs(cfg->lambda_c, (int32_t)dec, 28U); /* Q26 x Q31 -> Q29 */
+        int64_t kd;
+        if (h != 0)
+        {
+            /* x (1 - lambda_c h): lambda_c h Q26 x Q36 -> Q30, in [0, 1) (the generator
+             * requires lambda_c h_max < 1); the product is rounded once (96-bit) */
+            const int64_t f = (int64_t)FX_ONE_Q30 - fx_mul_rs(cfg->lambda_c, h, 32U);
+            dec = fx_mul64x32(dec, fx_sat32(f), 30U);
+        }
+        kd = -fx_mul_rs(cfg->lambda_c, (int32_t)dec, 28U); /* Q26 x Q31 -> Q29 */
         if (est->z[3] > 0)
         {
             kd += kr;
@@ -342,6 +352,16 @@ static void ctl_advance(dblf_cfbc_t *c, const dblf_out_t *w, uint32_t *fl)
     filt_update(&c->f2, &cfg->f2, w->alpha2, 6U, fl);
 }
 
+void dblf_cfbc_restart_barrier(dblf_cfbc_t *c, uint32_t tick, int32_t xi1_abs)
+{
+    const int32_t k2 = fx_sat32(2 * (int64_t)xi1_abs);
+    c->k0 = (k2 > c->cfg->k0) ? k2 : c->cfg->k0;
+    c->t0_tick = tick;
+    c->have_tick = 0U; /* the next step synchronises E = exp(-lambda_c (tick - t0) T) */
+    c->E = FX_ONE_Q30;
+    c->Er = 0;
+}
+
 void dblf_cfbc_step(dblf_cfbc_t *c, const dblf_in_t *in, const pabeso_est_t *est, aseha_model_t *m,
                     aseha_terms_t *t, dblf_out_t *out)
 {
@@ -349,7 +369,7 @@ void dblf_cfbc_step(dblf_cfbc_t *c, const dblf_in_t *in, const pabeso_est_t *est
     int32_t r30;
     /* xi1 = x_L - x_d, Q31 m; every field of out is written by the steps below */
     out->xi1 = fx_sat32_f((int64_t)in->x - (int64_t)in->x_d, &fl, ASEHA_F_CTL_SAT);
-    ctl_barrier_k(c, in->tick, est, out, &fl);
+    ctl_barrier_k(c, in->tick, in->h, est, out, &fl);
     r30 = ctl_theta_xi(c->cfg, out, &fl);
     ctl_alpha1(c->cfg, in->v_d, r30, out, &fl);
     ctl_alpha2(c, est, out, &fl);

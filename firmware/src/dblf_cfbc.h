@@ -16,6 +16,8 @@
  * then the compensators and command filters advance one period (predictive first-order
  * hold, coefficients from reference/filters.py in the configuration).
  *
+ * With a prediction horizon h > 0 (dblf_in_t.h) the barrier is taken at t + h,
+ * k0 exp(-lambda_c t) (1 - lambda_c h) (first order, as the reference's boundary()).
  * exp(-lambda_c t) is a per-tick multiplicative decay E <- E (1 + (e^(-lambda_c T) - 1))
  * (remainder carried); a tick that does not follow the previous one re-synchronises E with
  * fx_exp_neg_q30(lambda_c T tick) and sets ASEHA_F_TICK_GAP.  The divisions are 1/k,
@@ -48,6 +50,8 @@ typedef struct
     int32_t x;     /**< Q31 m     measured x_L (range-checked) */
     int32_t x_d;   /**< Q31 m     reference */
     int32_t v_d;   /**< Q29 m/s   reference velocity */
+    int32_t h;     /**< Q36 s     prediction horizon (0: none), < 2^-5 s: the barrier's
+                        exp(-lambda_c (t + h)) is taken as E (1 - lambda_c h) */
 } dblf_in_t;
 
 /** Command filter state. */
@@ -80,6 +84,8 @@ typedef struct
     dblf_comp_t c2;
     int32_t E;  /**< Q30  exp(-lambda_c t_k) */
     int32_t Er; /**< rounding remainder of E, Q61 (|Er| <= 2^30) */
+    int32_t k0; /**< Q31 m  k0 of eq. 12 (cfg->k0; max(k0, 2 |xi1|) after a barrier restart) */
+    uint32_t t0_tick; /**< slot where the decay of eq. 12 starts (0; the restart's slot) */
     uint32_t last_tick;
     uint32_t have_tick; /**< 0 until the first step (then E is synchronised to the tick) */
 } dblf_cfbc_t;
@@ -127,6 +133,19 @@ void dblf_cfbc_init(dblf_cfbc_t *c, const aseha_ctl_cfg_t *cfg);
  * exp(-lambda_c t) is re-synchronised at the next step.
  */
 void dblf_cfbc_reset(dblf_cfbc_t *c);
+
+/**
+ * @brief  Restart eq. 12 around the current error (after FAULT): k0 = max(cfg k0, 2 |xi1|),
+ *         the decay exp(-lambda_c (t - t0)) restarted at this slot (t0 = tick T), so that
+ *         theta <= pi/8 at the restart.
+ * @param[in,out] c          instance (call after dblf_cfbc_reset() for a full restart).
+ * @param[in]     tick       the slot of the restart.
+ * @param[in]     xi1_abs    Q31 m  |xi1| at the restart (>= 0).
+ *
+ * <b>Scaling and overflow behaviour:</b> 2 |xi1| saturates to Q31; E = 1 exactly at the
+ * restart's slot (re-synchronised at the next step, without ASEHA_F_TICK_GAP).
+ */
+void dblf_cfbc_restart_barrier(dblf_cfbc_t *c, uint32_t tick, int32_t xi1_abs);
 
 /**
  * @brief  One control tick (eqs. 12-27), then the filters and compensators advance.

@@ -30,6 +30,8 @@ void pabeso_reset(pabeso_t *o, const int32_t z0[4])
     o->held = 0U;
     o->w = o->cfg->w_min;
     o->e1 = 0;
+    o->w_d = o->cfg->w_min;
+    o->P_L = 0;
     o->g_w = 0;
     o->flags = 0U;
 }
@@ -168,6 +170,8 @@ void pabeso_estimate(pabeso_t *o, int32_t x_q31, int32_t p_p_pa, int32_t p_r_pa,
     }
     obs_products(c, o->G, e1, est, &o->flags);
     o->e1 = e1;
+    o->w_d = w_d;
+    o->P_L = P_L;
     o->held = 1U;
     for (i = 0U; i < 4U; i++)
     {
@@ -207,25 +211,22 @@ static inline int32_t obs_update(int32_t z, int64_t a, int64_t b, int64_t c, int
     return fx_sat32_f((int64_t)z + fx_q_ef(inc, res, PABESO_XB), fl, ASEHA_F_OBS_SAT);
 }
 
-void pabeso_propagate(pabeso_t *o, const aseha_terms_t *t, int32_t gamma_q38, int32_t u_nA)
+void pabeso_advance(pabeso_t *o, const aseha_terms_t *t, int64_t hb_q38, uint32_t held)
 {
     const aseha_obs_cfg_t *c = o->cfg;
     const int32_t h = c->h; /* Q39 s */
     /* h alpha_h: Q15 x Q39 -> Q23 (|.| < 140); h beta_h: Q25 x Q39 -> Q34 (|.| < 0.11) */
     const int32_t hal = fx_sat32(fx_mul_rs(t->alpha_h, h, 31U));
     const int32_t hbe = fx_sat32(fx_mul_rs(t->beta_h, h, 30U));
-    /* constant parts of the stage increments (e1, u, model terms held over the period):
+    /* constant parts of the stage increments (e1, b, model terms held over the period):
      * T l_i w^i e1 = HG_i e1: Q(q_hg) x Q31 -> Q47, Q45, Q38, Q36 (the generator guarantees
-     * every shift q_hg + 31 - Q >= 1) */
-    const int32_t e1 = o->e1;
+     * every shift q_hg + 31 - Q >= 1); e1 = 0 for a period after a missing sample */
+    const int32_t e1 = (held != 0U) ? o->e1 : 0;
     const int64_t C1 = fx_mul_rs(o->HG[0], e1, (c->q_hg[0] + PABESO_Q_E1) - PABESO_Q_INC1);
     const int64_t C2 = fx_mul_rs(o->HG[1], e1, (c->q_hg[1] + PABESO_Q_E1) - PABESO_Q_INC2);
     const int64_t C4 = fx_mul_rs(o->HG[3], e1, (c->q_hg[3] + PABESO_Q_E1) - PABESO_Q_INC4);
-    /* T gamma u: (Q39 x Q38 -> Q46) x Q0 -> Q38 (T gamma < 3.1e-5 /nA: fits Q46);
-     * T d_phy: Q39 x Q20 -> Q38 */
-    const int32_t hg = fx_sat32(fx_mul_rs(h, gamma_q38, 31U));
-    const int64_t C3 = fx_mul_rs(hg, u_nA, 8U) + fx_mul_rs(h, t->d_phy, 21U)
-                       + fx_mul_rs(o->HG[2], e1, (c->q_hg[2] + PABESO_Q_E1) - PABESO_Q_INC3);
+    /* T b (Q38, from the caller) + T l3 w^3 e1 */
+    const int64_t C3 = hb_q38 + fx_mul_rs(o->HG[2], e1, (c->q_hg[2] + PABESO_Q_E1) - PABESO_Q_INC3);
     const int32_t z2 = o->z[1];
     const int32_t z3 = o->z[2];
     const int32_t z4 = o->z[3];
@@ -250,10 +251,44 @@ void pabeso_propagate(pabeso_t *o, const aseha_terms_t *t, int32_t gamma_q38, in
     o->held = 0U;
 }
 
+/* T b for one command held over the period: T gamma u (Q39 x Q38 -> Q46, x Q0 -> Q38;
+ * T gamma < 3.1e-5 /nA fits Q46) + T d_phy (Q39 x Q20 -> Q38) */
+static int64_t obs_hb(const pabeso_t *o, const aseha_terms_t *t, int32_t gamma_q38, int32_t u_nA)
+{
+    const int32_t h = o->cfg->h; /* Q39 s */
+    const int32_t hg = fx_sat32(fx_mul_rs(h, gamma_q38, 31U));
+    return fx_mul_rs(hg, u_nA, 8U) + fx_mul_rs(h, t->d_phy, 21U);
+}
+
+void pabeso_propagate(pabeso_t *o, const aseha_terms_t *t, int32_t gamma_q38, int32_t u_nA)
+{
+    pabeso_advance(o, t, obs_hb(o, t, gamma_q38, u_nA), 1U);
+}
+
+void pabeso_bridge(pabeso_t *o, pabeso_est_t *est)
+{
+    uint32_t i;
+    o->flags = 0U;
+    o->e1 = 0;
+    o->held = 1U;
+    for (i = 0U; i < 4U; i++)
+    {
+        est->z[i] = o->z[i];
+    }
+    est->e1 = 0;
+    est->w = o->w;
+    est->w_d = o->w_d;
+    est->P_L = o->P_L;
+    est->ge2 = 0;
+    est->ge3 = 0;
+    est->ge4 = 0;
+    est->flags = 0U;
+}
+
 void pabeso_step(pabeso_t *o, int32_t x_q31, int32_t p_p_pa, int32_t p_r_pa, const aseha_terms_t *t,
                  int32_t gamma_q38, int32_t u_nA, pabeso_est_t *est)
 {
     pabeso_estimate(o, x_q31, p_p_pa, p_r_pa, est);
-    pabeso_propagate(o, t, gamma_q38, u_nA);
+    pabeso_advance(o, t, obs_hb(o, t, gamma_q38, u_nA), 1U);
     est->flags |= o->flags;
 }

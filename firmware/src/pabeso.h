@@ -93,7 +93,9 @@ typedef struct
     uint32_t s_started; /**< 0 until the first estimate (s0 = (1 - K_f) w_d) */
     uint32_t held;      /**< 1 between estimate and propagate */
     int32_t w;          /**< Q23 rad/s  held bandwidth */
-    int32_t e1;         /**< Q31 m      held innovation */
+    int32_t e1;         /**< Q31 m      held innovation (0 after pabeso_bridge()) */
+    int32_t w_d;        /**< Q23 rad/s  desired bandwidth of the last estimate */
+    int32_t P_L;        /**< Q4 Pa      load pressure of the last estimate */
     /* gains of the last bandwidth (recomputed only when w changes) */
     int32_t g_w;    /**< Q23 rad/s  bandwidth of G, HG (0: none yet) */
     int32_t G[4];   /**< l_i w^i in Q(cfg->q_g[i]) (default Q22 1/s, Q16, Q12, Q8) */
@@ -144,6 +146,33 @@ void pabeso_estimate(pabeso_t *o, int32_t x_q31, int32_t p_p_pa, int32_t p_r_pa,
  * comment); every state saturates (ASEHA_F_OBS_SAT in o->flags), never wraps.
  */
 void pabeso_propagate(pabeso_t *o, const aseha_terms_t *t, int32_t gamma_q38, int32_t u_nA);
+
+/**
+ * @brief  One RK4 step of eq. 10 with an effective input: the time update of the
+ *         delay-aware task (the MIL's ``advance(b, held)``).
+ * @param[in,out] o       instance.
+ * @param[in]     t       model terms of the period's start sample (alpha_h Q15, beta_h Q25).
+ * @param[in]     hb_q38  Q38 m/s^2  T b, b = the applied gamma_u(u) u + d_phy averaged over
+ *                        the period (ecu_timing_hb()), |.| < 2^56.
+ * @param[in]     held    1: the innovation, gains and bandwidth of the last estimate are held
+ *                        over the period; 0: no innovation (a period after a missing sample
+ *                        or the later periods of a gap).
+ *
+ * <b>Scaling and overflow behaviour:</b> as pabeso_propagate(), whose T gamma u + T d_phy
+ * is hb_q38 here: for a single command over the period the two are bit for bit equal.
+ */
+void pabeso_advance(pabeso_t *o, const aseha_terms_t *t, int64_t hb_q38, uint32_t held);
+
+/**
+ * @brief  No sample for this slot: the estimate is the state, the innovation 0, the
+ *         bandwidth, desired bandwidth and P_L of the last estimate kept (the bandwidth
+ *         filter does not advance).
+ * @param[in,out] o    instance (held innovation set to 0).
+ * @param[out]    est  z, e1 = 0, w, w_d, P_L; the gain products 0.
+ *
+ * <b>Scaling and overflow behaviour:</b> none (copies).
+ */
+void pabeso_bridge(pabeso_t *o, pabeso_est_t *est);
 
 /**
  * @brief  pabeso_estimate() and pabeso_propagate() in one call (observer-only use).

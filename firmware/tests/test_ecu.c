@@ -9,9 +9,9 @@
  * 2. Extreme but valid inputs (full-scale pressures, x_L = +-0.1 m, z4 at +-2047 m/s^3, the
  *    observer states at their limits, u at its limit): every output stays in its range, nothing
  *    wraps (UBSan would stop on any overflow), and the flags say what saturated.
- * 3. Out-of-range inputs (|x_L| > 0.1 m up to INT32_MIN/MAX nm, negative and > 25 MPa
- *    pressures) are saturated and flagged: the step is identical to the one with the input at
- *    the range limit, and the mode is DEGRADED.
+ * 3. Out-of-range samples (|x_L| > 0.1 m up to INT32_MIN/MAX nm, negative and > 25 MPa
+ *    pressures) are not used and flagged: the release is identical to one without a sample
+ *    (a bridged slot), and the mode is DEGRADED; at the range limit the sample is used.
  * 4. A randomized soak (fixed seed) over the whole int32 input space.
  * Last line: "ecu: N passed, 0 failed"; the exit code is non-zero on any failure.
  * Uses floating point (the reference values only); firmware/src never does.
@@ -273,74 +273,89 @@ static ecu_in_t nominal_input(uint32_t tick)
     in.v_d = 0;
     in.a_d = 0;
     in.j_d = 0;
-    in.tick = tick;
+    in.k = tick;
+    in.r_us = tick * 1000U;
+    in.have_sample = 1U;
+    /* no delay: the previous slot's command, in effect for one period */
+    in.echo_valid = (tick > 0U) ? 1U : 0U;
+    in.echo_src = tick - 1U;
+    in.echo_age_valid = in.echo_valid;
+    in.echo_age_us = 1000U;
     return in;
 }
 
 static int out_in_range(const ecu_out_t *o, const aseha_config_t *cfg)
 {
-    return (o->u_nA >= -cfg->ctl.u_max_nA) && (o->u_nA <= cfg->ctl.u_max_nA)
-           && (o->k >= cfg->ctl.k_min) && (o->w >= cfg->obs.w_min) && (o->w <= cfg->obs.w_max)
-           && (o->mode <= ECU_MODE_FAULT);
+    int ok = (o->u_nA >= -cfg->ctl.u_max_nA) && (o->u_nA <= cfg->ctl.u_max_nA)
+             && (o->mode <= ECU_MODE_FAULT);
+    if ((o->mode == ECU_MODE_RUN) || (o->mode == ECU_MODE_DEGRADED))
+    {
+        ok = ok && (o->k >= cfg->ctl.k_min) && (o->w >= cfg->obs.w_min) && (o->w <= cfg->obs.w_max);
+    }
+    else
+    {
+        ok = ok && (o->u_nA == cfg->tim.u_safe_nA); /* INIT before a sample, FAULT */
+    }
+    return ok;
 }
 
-/* Two ECUs in the same state, stepped with inputs a and b: identical outputs? */
+/* Two ECUs in the same state (one good sample at slot 0), stepped with inputs a and b:
+ * identical outputs? */
 static int same_step(const ecu_in_t *a, const ecu_in_t *b, ecu_out_t *oa)
 {
     static ecu_t e1;
     static ecu_t e2;
     ecu_out_t ob;
     const int32_t z0[4] = {ecu_x_nm_to_q31(1000), 0, 0, 0};
+    const ecu_in_t first = nominal_input(0U);
     ecu_init(&e1, &aseha_config_default);
     ecu_init(&e2, &aseha_config_default);
     ecu_reset(&e1, z0);
     ecu_reset(&e2, z0);
+    ecu_step(&e1, &first, oa);
+    ecu_step(&e2, &first, &ob);
     ecu_step(&e1, a, oa);
     ecu_step(&e2, b, &ob);
     return (oa->u_nA == ob.u_nA) && (oa->k == ob.k) && (oa->xi1 == ob.xi1) && (oa->z[0] == ob.z[0])
-           && (oa->w == ob.w) && (oa->P_L == ob.P_L)
+           && (oa->w == ob.w) && (oa->P_L == ob.P_L) && (oa->mode == ob.mode)
+           && (oa->horizon_us == ob.horizon_us)
            && (memcmp(&e1.obs.z, &e2.obs.z, sizeof e1.obs.z) == 0);
 }
 
-static void test_out_of_range_saturates_and_flags(void)
+static void test_out_of_range_is_bridged_and_flagged(void)
 {
     const aseha_config_t *cfg = &aseha_config_default;
     ecu_out_t o;
-    ecu_in_t a = nominal_input(0U);
-    ecu_in_t b = nominal_input(0U);
-    /* position beyond +0.1 m behaves as +0.1 m and is flagged */
+    ecu_in_t a = nominal_input(1U);
+    ecu_in_t b = nominal_input(1U);
+    b.have_sample = 0U; /* the reference: the same slot without a sample */
+    /* position beyond +-0.1 m: the slot is bridged and flagged */
     a.x_L_nm = INT32_MAX;
-    b.x_L_nm = cfg->x_max_nm;
     CHECK(same_step(&a, &b, &o));
     CHECK((o.flags & ASEHA_F_XL_RANGE) != 0U);
+    CHECK((o.flags & ASEHA_F_BRIDGED) != 0U);
     CHECK(o.mode == ECU_MODE_DEGRADED);
     CHECK(out_in_range(&o, cfg));
     a.x_L_nm = INT32_MIN;
-    b.x_L_nm = -cfg->x_max_nm;
     CHECK(same_step(&a, &b, &o));
     CHECK((o.flags & ASEHA_F_XL_RANGE) != 0U);
     a.x_L_nm = cfg->x_max_nm + 1;
-    b.x_L_nm = cfg->x_max_nm;
     CHECK(same_step(&a, &b, &o));
     CHECK((o.flags & ASEHA_F_XL_RANGE) != 0U);
-    /* exactly at the limit: accepted, not flagged */
-    b.x_L_nm = cfg->x_max_nm;
-    (void)same_step(&b, &b, &o);
-    CHECK((o.flags & ASEHA_F_XL_RANGE) == 0U);
+    /* exactly at the limit: used, not flagged */
+    a.x_L_nm = cfg->x_max_nm;
+    (void)same_step(&a, &a, &o);
+    CHECK((o.flags & (ASEHA_F_XL_RANGE | ASEHA_F_BRIDGED)) == 0U);
     CHECK(o.mode == ECU_MODE_RUN);
-    /* pressures: negative -> 0, above 25 MPa -> 25 MPa */
-    a = nominal_input(0U);
-    b = nominal_input(0U);
+    /* pressures: negative or above 25 MPa */
+    a = nominal_input(1U);
     a.p_p_pa = -5;
-    b.p_p_pa = 0;
     CHECK(same_step(&a, &b, &o));
     CHECK((o.flags & ASEHA_F_PP_RANGE) != 0U);
     a.p_p_pa = INT32_MIN;
     CHECK(same_step(&a, &b, &o));
-    a = nominal_input(0U);
-    b = nominal_input(0U);
+    a = nominal_input(1U);
     a.p_r_pa = INT32_MAX;
-    b.p_r_pa = cfg->p_max_pa;
     CHECK(same_step(&a, &b, &o));
     CHECK((o.flags & ASEHA_F_PR_RANGE) != 0U);
     CHECK((o.flags & ASEHA_F_PP_RANGE) == 0U);
@@ -348,6 +363,9 @@ static void test_out_of_range_saturates_and_flags(void)
     a.p_r_pa = cfg->p_max_pa + 1;
     CHECK(same_step(&a, &b, &o));
     CHECK((o.flags & ASEHA_F_PR_RANGE) != 0U);
+    a.p_r_pa = cfg->p_max_pa;
+    (void)same_step(&a, &a, &o);
+    CHECK((o.flags & ASEHA_F_PR_RANGE) == 0U);
 }
 
 static void test_extreme_valid_inputs(void)
@@ -447,6 +465,7 @@ static void test_tick_gap(void)
         ecu_in_t in = nominal_input(1010U);
         ecu_step(&e, &in, &o);
         CHECK((o.flags & ASEHA_F_TICK_GAP) != 0U);
+        CHECK((o.flags & ASEHA_F_SLOT_GAP) != 0U); /* the time update: last 32 periods only */
         /* the per-tick decay after 1010 consecutive ticks agrees with the recomputed one */
         ecu_init(&f, &aseha_config_default);
         ecu_reset(&f, z0);
@@ -481,7 +500,13 @@ static void test_random_soak(void)
         in.v_d = rnd32();
         in.a_d = rnd32();
         in.j_d = rnd32();
-        in.tick = (uint32_t)rnd32();
+        in.k = (uint32_t)rnd32();
+        in.r_us = (uint32_t)rnd32();
+        in.have_sample = (uint32_t)rnd32() & 1U;
+        in.echo_valid = (uint32_t)rnd32() & 1U;
+        in.echo_src = ((rnd32() & 1) != 0) ? (uint32_t)rnd32() : (in.k - 1U);
+        in.echo_age_valid = (uint32_t)rnd32() & 1U;
+        in.echo_age_us = (uint32_t)rnd32();
         if ((k % 1000) == 0)
         {
             int32_t zr[4];
@@ -529,7 +554,7 @@ int main(void)
     test_cos2();
     test_tanh();
     test_atan();
-    test_out_of_range_saturates_and_flags();
+    test_out_of_range_is_bridged_and_flagged();
     test_extreme_valid_inputs();
     test_gamma_zero_and_barrier();
     test_tick_gap();

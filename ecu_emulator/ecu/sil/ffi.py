@@ -25,7 +25,15 @@ from typing import Any
 from ecu_emulator.ecu.sil.build import FIRMWARE_DIR, build_host_library
 
 # the headers the SIL binds, in include order
-TASK_HEADERS = ("aseha_config.h", "aseha_model.h", "pabeso.h", "dblf_cfbc.h", "ecu.h")
+TASK_HEADERS = (
+    "aseha_config.h",
+    "aseha_model.h",
+    "pabeso.h",
+    "dblf_cfbc.h",
+    "ecu_timing.h",
+    "fast_est.h",
+    "ecu.h",
+)
 E2E_HEADERS = ("e2e_p02.h",)
 CAN_HEADERS = ("e2e_p02.h", "ecu_can.h")
 # struct sizes the library reports through ecu_abi_size(index), in this order
@@ -40,6 +48,9 @@ ABI_STRUCTS = (
     "dblf_cfbc_t",
     "dblf_out_t",
     "dblf_in_t",
+    "ecu_timing_t",
+    "ecu_segments_t",
+    "fast_est_t",
 )
 
 _DEFINE = re.compile(r"#\s*define\s+(\w+)\s+\(?\s*(?:\(\w+\))?\s*(-?(?:0x[0-9A-Fa-f]+|\d+))[Uu]?\s*\)?\s*$")

@@ -30,7 +30,7 @@ from ecu_emulator.ecu.filters import CommandFilter, Compensator
 from ecu_emulator.ecu.sil.build import FIRMWARE_DIR
 from plant_sim.params import PlantParams
 
-CONFIG_VERSION = 1
+CONFIG_VERSION = 2
 
 LAWS = {"PABESO": 0, "SESO": 1, "VBESO": 2}
 CONTROLLERS = ("DBLF-CFBC", "FBLF", "ABLF")
@@ -39,6 +39,9 @@ X_MAX_NM = 100_000_000  # 0.1 m, the stroke limit (range check of the ECU input)
 P_MAX_PA = 25_000_000  # 25 MPa
 K_MIN_M = 2.0**-10  # lower guard of k (1/k in Q20 stays below 2^30)
 THETA_MAX_LIMIT = 1.5  # rad: 1/cos^2 in Q23 needs cos^2(theta_max) >= 1/256
+FAST_POLE_MAX = 600.0  # rad/s: the fast estimator's gains fit Q19/Q10/Q2 (fast_est.h)
+H_MAX_PERIODS = 16  # the firmware's horizon guard h_max = 16 T ...
+H_MAX_US = 31_000  # ... and below 31.25 ms (the horizon in Q36 s, int32)
 # |coefficient| bounds of the command filters (aseha_filt_cfg_t): with them every product in
 # filt_update() is < 2^61 and the sums stay < 2^63
 FILTER_COEF_LIMITS = {
@@ -172,6 +175,16 @@ FIELDS: dict[str, tuple[int | None, str, str]] = {
     "ctl.c2.am1": (34, "", ""),
     "ctl.c2.b0": (39, "s", ""),
     "ctl.c2.b1": (39, "s", ""),
+    "tim.delay_comp": (None, "", "1: predict across the measured delay"),
+    "tim.T_us": (0, "us", "sample period"),
+    "tim.d0_us": (0, "us", "delay assumed before the first echo"),
+    "tim.h_max_us": (0, "us", "largest horizon (firmware guard)"),
+    "tim.n_fault": (None, "", "missed slots before FAULT"),
+    "tim.m_recover": (None, "", "consecutive samples in FAULT before RUN"),
+    "tim.u_safe_nA": (0, "nA", "valve command in FAULT"),
+    "tim.fe_3p": (19, "1/s", "3 p"),
+    "tim.fe_3p2": (10, "1/s^2", "3 p^2"),
+    "tim.fe_p3": (2, "1/s^3", "p^3"),
 }
 
 _LIST_FIELDS = {"obs.l"}
@@ -238,6 +251,32 @@ def _compensator(path: str, rho: float, T: float, disc: Any, _fx: Fx = _fx) -> d
     }
 
 
+
+
+def _timing(ps: ParamSet, lambda_c: float, _fx: Fx = _fx) -> dict[str, Any]:
+    """aseha_timing_cfg_t: delay compensation, the fast estimator's pole, the mode machine."""
+    e = ps.ecu
+    T_us = round(e.T * 1e6)
+    _check(abs(T_us - e.T * 1e6) < 1e-6, "ecu.T", f"T = {e.T!r} s must be a whole number of microseconds")
+    _check(0.0 < e.fast_pole <= FAST_POLE_MAX, "ecu.fast_pole", f"must lie in (0, {FAST_POLE_MAX:g}] rad/s")
+    _check(e.n_fault >= 1 and e.m_recover >= 1, "ecu.n_fault/m_recover", "must be >= 1")
+    _check(e.n_fault < 2**32 and e.m_recover < 2**32, "ecu.n_fault/m_recover", "must be < 2^32")
+    _check(e.d0_us < 2**31, "ecu.d0_us", "must be < 2^31 us")
+    h_max = min(H_MAX_PERIODS * T_us, H_MAX_US)
+    _check(lambda_c * h_max * 1e-6 < 1.0, "controller.lambda_c", "lambda_c h_max must be < 1")
+    p = e.fast_pole
+    return {
+        "delay_comp": 1 if e.delay_comp else 0,
+        "T_us": T_us,
+        "d0_us": int(e.d0_us),
+        "h_max_us": h_max,
+        "n_fault": int(e.n_fault),
+        "m_recover": int(e.m_recover),
+        "u_safe_nA": _fx("tim.u_safe_nA", e.u_safe * 1e9),
+        "fe_3p": _fx("tim.fe_3p", 3.0 * p),
+        "fe_3p2": _fx("tim.fe_3p2", 3.0 * p * p),
+        "fe_p3": _fx("tim.fe_p3", p**3),
+    }
 
 
 def _q_for(max_value: float) -> int:
@@ -314,6 +353,7 @@ def build_config(
     a = math.exp(-T / op.tau)
     _check(all(0.0 <= v < 8.0 for v in op.l), "observer.l", "each l_i must lie in [0, 8) (Q28)")
     q_w, q_g, q_hg = gain_formats(op.l, op.w_max, T)
+    tim = _timing(ps, cp.lambda_c, fx)
     return {
         "version": CONFIG_VERSION,
         "x_max_nm": X_MAX_NM,
@@ -376,6 +416,7 @@ def build_config(
             "c1": _compensator("ctl.c1", cp.rho1, T, cp.filter_disc, fx),
             "c2": _compensator("ctl.c2", cp.rho2, T, cp.filter_disc, fx),
         },
+        "tim": tim,
     }
 
 
@@ -391,7 +432,18 @@ def flatten(cfg: dict[str, Any], prefix: str = "") -> dict[str, Any]:
     return out
 
 
-_UNSIGNED = {"version", "obs.law", "obs.q_w", "obs.q_g", "obs.q_hg", "ctl.adaptive", "ctl.use_dphy"}
+_UNSIGNED = {
+    "version",
+    "obs.law",
+    "obs.q_w",
+    "obs.q_g",
+    "obs.q_hg",
+    "ctl.adaptive",
+    "ctl.use_dphy",
+    "tim.delay_comp",
+    "tim.n_fault",
+    "tim.m_recover",
+}
 
 
 def _c_int(path: str, v: int) -> str:

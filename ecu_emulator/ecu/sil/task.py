@@ -1,7 +1,9 @@
 """SIL: the fixed-point firmware (firmware/src) built for the host and run through cffi.
 
 ``SilEcu`` implements the ``EcuAlgorithm`` protocol of ``ecu.interface`` with the C ECU task
-(``ecu_step`` of firmware/src/ecu.c). The host library is built on first use (``ecu.sil.build``:
+(``ecu_step`` of firmware/src/ecu.c): each ``task(TaskInput)`` fills ``ecu_in_t`` (the slot, the
+release time, the sample or none, the echo) and returns the ``EcuOutput`` with the firmware's mode
+and horizon. The host library is built on first use (``ecu.sil.build``:
 make, cached, rebuilt when a source changes) and bound by ``ecu.sil.ffi.load_firmware()``, the
 loader the CAN layer shares.
 
@@ -24,7 +26,6 @@ from ecu_emulator.ecu.interface import EcuOutput, Reference, TaskInput
 from ecu_emulator.ecu.sil.ffi import Firmware, load_firmware
 from ecu_emulator.ecu.sil.fw_config import CONTROLLERS, LAWS, build_config
 from plant_sim.params import PlantParams
-from plant_sim.sensors import Measurement
 
 # Q formats of the ECU I/O (ecu.h)
 Q_X, Q_V, Q_A, Q_J = 31, 29, 22, 20
@@ -34,6 +35,8 @@ Q_PL = 4
 Q_GAMMA = 38
 INT32_MIN, INT32_MAX = -(2**31), 2**31 - 1
 FLAG_BARRIER, FLAG_U_SAT = 0x0008, 0x0010
+MODE_FAULT = 3  # ECU_MODE_FAULT (ecu.h)
+U32 = 2**32
 
 
 class SilUnsupportedError(ValueError):
@@ -116,35 +119,51 @@ class SilEcu:
             self._z0[i] = q(z0[i], Q_Z[i])
         self.fw.lib.ecu_reset(self.ecu, self._z0)
 
-    def quantize_inputs(self, t: float, ref: Reference, meas: Measurement) -> None:
+    def quantize_reference(self, ref: Reference) -> None:
         i = self.inp
-        i.x_L_nm = sat_round(meas.x_L * 1e9)
-        i.p_p_pa = sat_round(meas.P_p)
-        i.p_r_pa = sat_round(meas.P_r)
         i.x_d = q(ref.x, Q_X)
         i.v_d = q(ref.v, Q_V)
         i.a_d = q(ref.a, Q_A)
         i.j_d = q(ref.j, Q_J)
-        i.tick = max(0, min(round(t / self.T), 2**32 - 1))
 
-    def step(self, t: float, ref: Reference, meas: Measurement) -> EcuOutput:
-        self.quantize_inputs(t, ref, meas)
-        self.fw.lib.ecu_step(self.ecu, self.inp, self.out)
-        return self.output()
+    def quantize_inputs(self, inp: TaskInput) -> None:
+        """Fill ``ecu_in_t`` from a release: the sample (or none), the reference, the slot, the
+        release time and the echo (slots and times modulo 2^32, as the ECU's counters wrap)."""
+        i = self.inp
+        m = inp.meas
+        if m is not None:
+            i.x_L_nm = sat_round(m.x_L * 1e9)
+            i.p_p_pa = sat_round(m.P_p)
+            i.p_r_pa = sat_round(m.P_r)
+            i.have_sample = 1
+        else:
+            i.x_L_nm = i.p_p_pa = i.p_r_pa = 0
+            i.have_sample = 0
+        self.quantize_reference(inp.ref)
+        i.k = inp.k % U32
+        i.r_us = inp.r_us % U32
+        e = inp.echo
+        if e is not None:
+            i.echo_valid = 1
+            i.echo_src = e.src % U32
+            i.echo_age_valid = 0 if e.age_us is None else 1
+            i.echo_age_us = 0 if e.age_us is None else max(0, min(e.age_us, U32 - 1))
+        else:
+            i.echo_valid = i.echo_src = i.echo_age_valid = i.echo_age_us = 0
 
     def task(self, inp: TaskInput) -> EcuOutput:
-        # the firmware does not yet take the slot timing: it computes on the sample as if undelayed
-        if inp.meas is not None:
-            return self.step(inp.k * self.T, inp.ref, inp.meas)
+        self.quantize_inputs(inp)
+        self.fw.lib.ecu_step(self.ecu, self.inp, self.out)
         return self.output()
 
     def output(self) -> EcuOutput:
         o = self.out
         oz = o.z
         flags = o.flags
+        mode = int(o.mode)
         return EcuOutput(
             u=o.u_nA * 1e-9,
-            k=o.k * _INV[Q_X],
+            k=math.nan if mode == MODE_FAULT else o.k * _INV[Q_X],
             xi1=o.xi1 * _INV[Q_X],
             clamped=bool(flags & FLAG_BARRIER),
             saturated=bool(flags & FLAG_U_SAT),
@@ -152,6 +171,8 @@ class SilEcu:
             w=o.w * _INV[Q_W],
             w_d=o.w_d * _INV[Q_W],
             P_L=o.P_L * _INV[Q_PL],
+            mode=mode,
+            horizon_us=int(o.horizon_us),
         )
 
     @property
