@@ -111,12 +111,17 @@ static void ecu_time_update(ecu_t *e, uint32_t k, uint32_t *fl)
     {
         /* the period of the last release holds its innovation; a gap longer than ECU_GAP_MAX
          * advances only the last ECU_GAP_MAX periods, without innovation */
-        const uint32_t capped = (gap > (int64_t)ECU_GAP_MAX) ? 1U : 0U;
-        const uint32_t steps = (capped != 0U) ? ECU_GAP_MAX : (uint32_t)gap;
+        uint32_t capped = 0U;
+        uint32_t steps = ECU_GAP_MAX;
         uint32_t i;
-        if (capped != 0U)
+        if (gap > (int64_t)ECU_GAP_MAX)
         {
+            capped = 1U;
             *fl |= ASEHA_F_SLOT_GAP;
+        }
+        else
+        {
+            steps = (uint32_t)gap;
         }
         for (i = 0U; i < steps; i++)
         {
