@@ -13,7 +13,8 @@ the same in fixed point (docs/delay-compensation.md):
    is predicted across it with the commands already sent, and the controller acts at s_k + H on
    that prediction (the reference extrapolated to it); for H = 0 (ideal sampling) the controller
    acts on the ESO's estimate at s_k, as in the paper;
-5. the mode machine: RUN, DEGRADED while slots are bridged, FAULT (the safe command) after N
+5. the mode machine: RUN, DEGRADED while slots are bridged (no sample, or one outside the
+   accepted ranges), FAULT (the safe command) after N
    missed slots, back to RUN after M consecutive samples with the controller restarted and the
    barrier restarted around the current error.
 """
@@ -33,6 +34,15 @@ from plant_sim.sensors import Measurement
 from plant_sim.third_order import ModelTerms, ThirdOrderModel
 
 Z = tuple[float, float, float, float]
+
+# A sample outside these ranges is not used: the slot is bridged (the firmware's x_max_nm, p_max_pa).
+X_MAX_M = 0.1  # m, accepted |x_L|
+P_MAX_PA = 25e6  # Pa, accepted pressures [0, P_MAX_PA]
+
+
+def usable(m: Measurement) -> bool:
+    """The sample lies within the accepted ranges (a NaN does not)."""
+    return abs(m.x_L) <= X_MAX_M and 0.0 <= m.P_p <= P_MAX_PA and 0.0 <= m.P_r <= P_MAX_PA
 
 
 def extrapolate(r: Reference, h: float) -> Reference:
@@ -129,6 +139,11 @@ class MilEcu:
 
     # -- the task --------------------------------------------------------------------------------
     def task(self, inp: TaskInput) -> EcuOutput:
+        m = inp.meas if inp.meas is not None and usable(inp.meas) else None
+        if m is None and self.terms is None:
+            # no sample yet: nothing to estimate from; the safe command, mode INIT
+            z0 = self.obs.z
+            return EcuOutput(self.ps.ecu.u_safe, math.nan, 0.0, False, False, z0, 0.0, 0.0, 0.0, int(self.mode), 0)
         k = inp.k
         hist = self.hist
         if inp.echo is not None:
@@ -136,15 +151,13 @@ class MilEcu:
         if self.k_last is not None:
             self._time_update(k)
         self.k_last = k
-        m = inp.meas
         if m is not None:
             terms = self.model.terms(m.x_L, m.P_p, m.P_r)
             est = self.obs.estimate(m, terms)
             self.eps = m.x_L - self.xf[0]
             self.terms = terms
         else:
-            if self.terms is None:
-                raise RuntimeError("the first release of the ECU task needs a sample")
+            assert self.terms is not None
             terms = self.terms
             est = self.obs.bridge()
             self.eps = 0.0
