@@ -26,7 +26,7 @@ import sil_support as sup
 
 from ecu_emulator.bench.no_bus import run_closed_loop
 from ecu_emulator.cli import main
-from ecu_emulator.config import DEFAULT, PRINTED
+from ecu_emulator.config import DEFAULT, PRINTED, ParamSet
 from ecu_emulator.ecu.sil import build as firmware_build
 from ecu_emulator.ecu.sil.fw_config import FIELDS, FwConfigError, build_config, flatten
 from ecu_emulator.scenario import BUILTIN
@@ -94,13 +94,44 @@ def test_every_firmware_pair_runs(obs: str, ctl: str) -> None:
     assert r.metrics["max_abs_xi1_m"] < 1e-3
 
 
-def test_printed_set_runs_in_the_firmware_and_diverges_like_the_reference() -> None:
+def _modes_of_run(backend: str, ps: ParamSet, sc: Any) -> tuple[Any, list[int]]:
+    """A no-bus run and the mode of every release (the task wrapped to record them)."""
+    from ecu_emulator.ecu.mil.task import MilEcu
+    from ecu_emulator.ecu.sil.task import SilEcu
+
+    cls: Any = SilEcu if backend == "sil" else MilEcu
+    modes: list[int] = []
+    orig = cls.task
+
+    def task(self: Any, inp: Any) -> Any:
+        out = orig(self, inp)
+        modes.append(out.mode)
+        return out
+
+    cls.task = task
+    try:
+        r = run_closed_loop(sc, ps, backend=backend)
+    finally:
+        cls.task = orig
+    return r, modes
+
+
+def test_printed_set_runs_in_the_firmware_and_leaves_run_like_the_reference() -> None:
+    """The printed set is linearly unstable (docs/reconstruction.md, section 3): in both the MIL
+    and the SIL the oscillation grows until the pressure readings leave the sensor range (the
+    plant model lets them go negative), those samples are bridged (DEGRADED) and, after
+    n_fault of them, the valve is safe-stated (FAULT). Both leave RUN at the same slot and both
+    reach FAULT; past that point the regime is chaotic and the two need not agree (the MIL
+    leaves the stroke, the SIL's restarts happen to hold it)."""
     sup.firmware()
     sc = dataclasses.replace(BUILTIN["step"], duration=2.0)
-    sil = run_closed_loop(sc, PRINTED, backend="sil")
-    mil = run_closed_loop(sc, PRINTED, backend="mil")
-    assert sil.diverged is not None and "stroke" in sil.diverged
-    assert abs(sil.metrics["sim_s"] - mil.metrics["sim_s"]) < 0.05
+    sil, ms = _modes_of_run("sil", PRINTED, sc)
+    mil, mm = _modes_of_run("mil", PRINTED, sc)
+    first_s = next(i for i, m in enumerate(ms) if m != 1 and i > 0)
+    first_m = next(i for i, m in enumerate(mm) if m != 1 and i > 0)
+    assert first_s == first_m and 0.3 < first_s * DEFAULT.ecu.T < 1.0
+    assert 3 in ms and 3 in mm
+    assert mil.diverged is not None and "stroke" in mil.diverged
 
 
 def test_unrepresentable_parameters_are_named() -> None:
