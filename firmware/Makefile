@@ -164,7 +164,6 @@ misra:
 	$(CPPCHECK) --version
 	$(CPPCHECK) $(MISRA_FLAGS) $(MISRA_SRC)
 
-<<<<<<< HEAD
 # ---- style ---------------------------------------------------------------------------------
 CLANG_FORMAT ?= clang-format
 # aseha_config_default.c is generated (tools/gen_fw_config.py --check keeps it current)
@@ -178,7 +177,7 @@ format-check:
 	$(CLANG_FORMAT) --version
 	$(CLANG_FORMAT) --dry-run --Werror $(FORMAT_FILES)
 	@echo "format-check: OK ($(words $(FORMAT_FILES)) files)"
-=======
+
 # ---- PIL: Cortex-M4 under QEMU (targets/cortex-m4, README.md there) -------------------------
 #   make pil        host replayer + M4 replayer, bench and application skeleton (OPT=O2|Os)
 #   make pil-size   arm-none-eabi-size of the M4 programs and of the ECU task alone
@@ -216,7 +215,6 @@ fuzz: $(FUZZ_BIN)
 
 fuzz-regress: $(FUZZ_BIN)
 	$(FUZZ_BIN) $(wildcard fuzz/regressions/*.bin) $(wildcard fuzz/corpus/*)
->>>>>>> pil
 
 # ---- misc ----------------------------------------------------------------------------------
 clean:
