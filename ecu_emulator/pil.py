@@ -198,8 +198,8 @@ def _recording(seg: Segment) -> Iterator[list[Any]]:
     from unittest import mock
 
     from ecu_emulator.bench import over_bus as bus_bench
-    from ecu_emulator.ecu.sil.task import SilEcu
     from ecu_emulator.ecu.sil.can_layer import CCanLayer
+    from ecu_emulator.ecu.sil.task import SilEcu
 
     layers: list[Any] = []
 

@@ -174,8 +174,13 @@ def test_range_extremes_round_trip_exactly(name: str) -> None:
 
 
 def test_typed_helpers_round_trip() -> None:
-    f = codec.decode_plant_sensors(codec.encode_plant_sensors(-0.0123456, 2.82e6, 1.5e6, 9))
-    assert f == pytest.approx((-0.0123456, 2.82e6, 1.5e6, 9), abs=1e-7)
+    # pressures that are multiples of the 6.4 kPa step, an age that is a multiple of 128 us
+    data = codec.encode_plant_sensors(-0.0123456, 2.816e6, 1.504e6, 9, cmd_counter=5, cmd_age_us=640)
+    f = codec.decode_plant_sensors(data)
+    assert f[:4] == pytest.approx((-0.0123456, 2.816e6, 1.504e6, 9), abs=1e-7)
+    assert (f.cmd_counter, f.cmd_age_us) == (5, 640)
+    g = codec.decode_plant_sensors(codec.encode_plant_sensors(0.0, 1e6, 1e6, 1))
+    assert (g.cmd_counter, g.cmd_age_us) == (0, None)  # no command in effect yet
     frame = codec.encode_valve_command(-3.2109876e-3, 4, mode="DEGRADED", sensor_counter=7)
     v = codec.decode_valve_command(frame)
     assert v.mode is EcuMode.DEGRADED and v.sensor_counter == 7 and v.counter == 4

@@ -315,7 +315,8 @@ def test_python_encoded_frames_are_accepted_with_identical_raw_values(c: CLib) -
 def test_python_frames_outside_the_plausible_range_are_refused(c: CLib) -> None:
     ecu = new_ecu(c)
     assert rx(c, ecu, PS_ID, encode_ps_raw(7, 8, 9, 1), 0) == ACCEPTED
-    bad = [(500_001, 8, 9), (-500_001, 8, 9), (524_287, 8, 9), (-524_288, 8, 9), (7, P_MAX_RAW + 1, 9), (7, 8, P_MAX_RAW + 1)]
+    clip = P_MAX_RAW + 1
+    bad = [(500_001, 8, 9), (-500_001, 8, 9), (524_287, 8, 9), (-524_288, 8, 9), (7, clip, 9), (7, 8, clip)]
     for i, (x, p_p, p_r) in enumerate(bad):
         data = encode_ps_raw(x, p_p, p_r, i + 2)
         assert plant_raw(codec.decode(PS_ID, data)) == (x, p_p, p_r)

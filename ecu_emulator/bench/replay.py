@@ -93,7 +93,8 @@ def replay(
             sched.at(t_us, functools.partial(_deliver, node, m, t_us - dur), PRIO_DELIVER)
         elif m.arbitration_id == _VALVE:
             recorded.append(bytes(m.data))
-    sched.run_until(round((msgs[-1].timestamp - base) * 1e6) + 1_000_000)
+    # up to the last recorded frame (later releases would bridge slots the recording has no samples for)
+    sched.run_until(round((msgs[-1].timestamp - base) * 1e6) + 1)
     replayed = [d for _, fid, d in medium.sent if fid == _VALVE]
     n = min(len(recorded), len(replayed))
     identical = 0
