@@ -236,6 +236,7 @@ def record(runs: Sequence[tuple[str, str]] = DEFAULT_RUNS, duration: float | Non
     """Closed-loop SIL runs over the bus (scenario name, task release ``arrival`` | ``timer``)."""
     from ecu_emulator.bench.over_bus import BusOptions, run_over_bus
     from ecu_emulator.config import DEFAULT
+    from ecu_emulator.options import RELEASES, choice
     from ecu_emulator.scenario import load_scenario
 
     segments: list[Segment] = []
@@ -245,7 +246,8 @@ def record(runs: Sequence[tuple[str, str]] = DEFAULT_RUNS, duration: float | Non
             sc = dataclasses.replace(sc, duration=duration)
         seg = Segment(name, release)
         with _recording(seg) as layers:
-            res = run_over_bus(sc, DEFAULT, backend="sil", opts=BusOptions(release=release))
+            opts = BusOptions(release=choice("release", release, RELEASES))
+            res = run_over_bus(sc, DEFAULT, backend="sil", opts=opts)
         seg.diverged = res.diverged
         seg.records.append((OPS["can_counters"][0], (), tuple(_counters(layers[0].ecu))))
         segments.append(seg)
