@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: run test lint venv clean
+.PHONY: run test test-vcan lint venv clean
 
 $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
@@ -21,6 +21,11 @@ test: $(STAMP)
 	$(BIN)/ruff check plant_sim ecu_emulator tests benchmarks tools
 	$(BIN)/mypy
 	$(BIN)/pytest -q $(PYTEST_ARGS)
+
+# The vcan-marked tests on a real SocketCAN vcan0: on this host if it has one, else in a small VM
+# (tools/vm/run.sh; this machine's kernel has no CAN). See docs/vm.md.
+test-vcan: $(STAMP)
+	bash tools/vm/test-vcan.sh
 
 clean:
 	rm -rf build firmware/build .pytest_cache .mypy_cache .ruff_cache

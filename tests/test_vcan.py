@@ -1,0 +1,334 @@
+"""The bench on a real SocketCAN interface (vcan0), checked by can-utils as independent peers.
+
+Marked ``vcan`` and deselected by default (pyproject addopts); ``make test-vcan`` runs them where
+vcan0 exists: on this machine's kernel (no CONFIG_CAN) that is inside the small VM of tools/vm/.
+Without vcan0 they skip with the reason, except under CI=true or inside that VM (ASEHA_IN_VM=1),
+where they fail. can-utils 2020.11 (Debian 12) is what CI installs.
+
+1. ``aseha run --bus socketcan --channel vcan0`` completes, holds the barrier, and its frame
+   counters agree with its own bus log; the same run on the python-can ``virtual`` bus gives the
+   same bus log byte for byte (the transport changes nothing).
+2. ``candump -L vcan0`` running beside it records every frame, in order; each one decodes with
+   the DBC (cantools) and passes the E2E checks in sequence.
+3. The bench's ``.log`` is accepted by can-utils: ``canplayer`` puts the same frames back on vcan0
+   (candump gets them), ``log2asc`` converts them all.
+4. Frames injected with ``cansend``: a PlantSensors frame with a bad CRC and one with a repeated
+   (stale) alive counter are rejected and counted by the ECU's receive layer, firmware (SIL) and
+   Python reference (MIL) alike; a valid frame after them is accepted again.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, NoReturn
+
+import can
+import cantools
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+DBC = ROOT / "dbc" / "aseha.dbc"
+IFACE = "vcan0"
+DURATION_S = 0.3
+MARKER_ID = 0x7FF  # not in the DBC: brackets what a candump recorded
+SENSORS_ID = 0x110
+VALVE_ID = 0x100
+STATUS_IDS = (0x300, 0x301)
+GUEST_TIMEOUT_S = 900  # a process in the TCG guest runs about 15-30x slower than on the host
+
+pytestmark = pytest.mark.vcan
+
+Frame = tuple[int, bytes]  # (arbitration id, data): what is compared between recordings
+
+
+# --------------------------------------------------------------------------------------------
+# Tool policy: skip on a developer machine, fail under CI=true or inside the VM
+# --------------------------------------------------------------------------------------------
+def _must_have() -> bool:
+    return os.environ.get("CI", "").lower() == "true" or os.environ.get("ASEHA_IN_VM") == "1"
+
+
+def _missing(reason: str) -> NoReturn:
+    if _must_have():
+        pytest.fail(f"{reason} (CI=true or in the VM: it must be there; see tools/install_ci_deps.sh)")
+    pytest.skip(reason)
+
+
+def _tool(name: str) -> str:
+    path = shutil.which(name)
+    if path is None:
+        _missing(f"`{name}` not on PATH (Debian: apt-get install can-utils)")
+    return path
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _vcan0() -> None:
+    if not Path(f"/sys/class/net/{IFACE}").exists():
+        _missing(
+            f"no {IFACE} here: run `make test-vcan` (boots a VM with SocketCAN when this kernel has no CAN) "
+            f"or create it with `sudo tools/vcan-up.sh`"
+        )
+    if not int(Path(f"/sys/class/net/{IFACE}/flags").read_text(), 16) & 0x1:  # IFF_UP
+        _missing(f"{IFACE} is down: sudo tools/vcan-up.sh")
+
+
+# --------------------------------------------------------------------------------------------
+# candump as an independent recorder
+# --------------------------------------------------------------------------------------------
+def _cansend(frame_id: int, data: bytes) -> None:
+    subprocess.run([_tool("cansend"), IFACE, f"{frame_id:03X}#{data.hex().upper()}"], check=True, timeout=60)
+
+
+def _read_log(path: Path) -> list[can.Message]:
+    return list(can.CanutilsLogReader(str(path)))
+
+
+def _frames(msgs: list[can.Message]) -> list[Frame]:
+    return [(m.arbitration_id, bytes(m.data)) for m in msgs]
+
+
+class Candump:
+    """``candump -L vcan0`` into a file. Started and stopped with a marker frame each, so that it
+    is known to be listening before the first frame of interest and to have written the last."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        self._out = path.open("wb")
+        self.proc = subprocess.Popen([_tool("candump"), "-L", IFACE], stdout=self._out, stderr=subprocess.PIPE)
+        self._wait_for(bytes([0x01]))
+
+    def _wait_for(self, tag: bytes) -> None:
+        """Send MARKER_ID#tag until candump has written it (the first few may precede its bind)."""
+        needle = f"{MARKER_ID:03X}#{tag.hex().upper()}".encode()
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline:
+            _cansend(MARKER_ID, tag)
+            for _ in range(20):
+                if needle in self.path.read_bytes():
+                    return
+                if self.proc.poll() is not None:
+                    err = self.proc.stderr.read().decode() if self.proc.stderr else ""
+                    pytest.fail(f"candump exited with status {self.proc.returncode}: {err.strip()}")
+                time.sleep(0.1)
+        pytest.fail(f"candump did not record the marker frame {needle.decode()} within 120 s")
+
+    def stop(self) -> list[can.Message]:
+        """The frames recorded between the two markers (markers excluded)."""
+        self._wait_for(bytes([0x02]))
+        self.proc.send_signal(signal.SIGINT)
+        try:
+            self.proc.wait(timeout=60)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            self.proc.wait()
+        self._out.close()
+        return [m for m in _read_log(self.path) if m.arbitration_id != MARKER_ID]
+
+
+# --------------------------------------------------------------------------------------------
+# One bench run over vcan0, shared by the tests of this module
+# --------------------------------------------------------------------------------------------
+@dataclass
+class BenchRun:
+    rc: int
+    stderr: str
+    summary: dict[str, Any]
+    log: Path
+    log_msgs: list[can.Message]
+    dumped: list[can.Message]  # what candump recorded during the run
+
+
+def _aseha() -> str:
+    beside = Path(sys.executable).with_name("aseha")
+    return str(beside) if beside.exists() else (shutil.which("aseha") or "aseha")
+
+
+@pytest.fixture(scope="module")
+def bench(tmp_path_factory: pytest.TempPathFactory) -> BenchRun:
+    d = tmp_path_factory.mktemp("bench_vcan")
+    dump = Candump(d / "candump.log")
+    cmd = [_aseha(), "run", "--bus", "socketcan", "--channel", IFACE, "--duration", str(DURATION_S), "--json"]
+    cmd += ["--out", str(d / "out"), "--log-format", "log"]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=GUEST_TIMEOUT_S)
+    dumped = dump.stop()
+    assert proc.returncode == 0, f"aseha run over {IFACE} failed ({proc.returncode}): {proc.stderr.strip()}"
+    summary = json.loads(proc.stdout.strip().splitlines()[-1])
+    log = Path(summary["out"]["metrics"]).parent / "bus.log"
+    return BenchRun(proc.returncode, proc.stderr, summary, log, _read_log(log), dumped)
+
+
+def _count(frames: list[Frame], frame_id: int) -> int:
+    return sum(1 for f, _ in frames if f == frame_id)
+
+
+def _cycle_s(name: str) -> float:
+    cycle_ms = cantools.database.load_file(str(DBC)).get_message_by_name(name).cycle_time
+    assert cycle_ms, f"{name} has no GenMsgCycleTime in {DBC.name}"
+    return float(cycle_ms) * 1e-3
+
+
+# --------------------------------------------------------------------------------------------
+# 1. the bench over vcan0
+# --------------------------------------------------------------------------------------------
+def test_bench_over_vcan0_completes_within_the_barrier(bench: BenchRun) -> None:
+    s = bench.summary
+    assert s["bus"] == "socketcan"
+    assert s["diverged"] is None
+    assert s["violations"] == 0
+    assert s["min_margin_m"] > 0.0
+    frames = _frames(bench.log_msgs)
+    n_sensors, n_valve = _count(frames, SENSORS_ID), _count(frames, VALVE_ID)
+    n_ecu = n_valve + sum(_count(frames, i) for i in STATUS_IDS)
+    # one sensor frame per PlantSensors cycle; at most the last one still queued at the end
+    expected = round(DURATION_S / _cycle_s("PlantSensors"))
+    assert expected - 1 <= n_sensors <= expected
+    fr = s["frames"]
+    assert fr["ecu_rx"] == n_sensors, "every sensor frame on vcan0 reached the ECU"
+    assert fr["plant_rx"] == n_valve, "every valve command on vcan0 reached the plant"
+    assert 0 <= fr["plant_tx"] - n_sensors <= 1
+    assert 0 <= fr["ecu_tx"] - n_ecu <= 3  # a valve command and both status pages may be queued at the end
+    assert fr["rejected"] == 0 and fr["lost"] == 0
+    # the status pages run at their own DBC cycle
+    n_status_expected = n_valve * _cycle_s("ValveCommand") / _cycle_s("EcuStatus1")
+    for i in STATUS_IDS:
+        assert abs(_count(frames, i) - n_status_expected) <= 1
+
+
+def test_socketcan_run_matches_the_virtual_bus_byte_for_byte(bench: BenchRun, tmp_path: Path) -> None:
+    """The same scenario on python-can's in-process ``virtual`` bus (same channel name, so the log
+    lines can be equal): identical bus log and identical metrics."""
+    from ecu_emulator.bus_bench import BusOptions, run_over_bus
+    from ecu_emulator.config import load_params
+    from ecu_emulator.scenario import load_scenario
+
+    sc = dataclasses.replace(load_scenario("step"), duration=DURATION_S)
+    opts = BusOptions(interface="virtual", channel=IFACE, log_dir=tmp_path, log_format="log")
+    r = run_over_bus(sc, load_params("default"), "PABESO", "DBLF-CFBC", bench.summary["backend"], opts)
+    assert r.extra["log"] is not None
+    assert Path(r.extra["log"]).read_bytes() == bench.log.read_bytes()
+    assert r.extra["frames"] == bench.summary["frames"]
+    for key in ("rmse_xi1_m", "max_abs_xi1_m", "min_margin_m", "std_u_A", "rmse_e4"):
+        assert r.metrics[key] == bench.summary[key], key
+
+
+# --------------------------------------------------------------------------------------------
+# 2. candump beside the bench
+# --------------------------------------------------------------------------------------------
+def test_candump_records_every_frame_of_the_run(bench: BenchRun) -> None:
+    dumped = _frames(bench.dumped)
+    assert dumped == _frames(bench.log_msgs), "candump saw exactly the bench's frames, in order"
+    fr = bench.summary["frames"]
+    assert _count(dumped, SENSORS_ID) == fr["ecu_rx"]
+    assert _count(dumped, VALVE_ID) == fr["plant_rx"]
+    assert all(m.channel == IFACE for m in bench.dumped)
+
+
+def test_candump_frames_decode_with_the_dbc_and_pass_e2e(bench: BenchRun) -> None:
+    from ecu_emulator.canbus import codec
+
+    db = cantools.database.load_file(str(DBC))
+    rx = codec.Receiver()
+    names = {f: db.get_message_by_frame_id(f).name for f in (SENSORS_ID, VALVE_ID, *STATUS_IDS)}
+    for i, m in enumerate(bench.dumped):
+        signals = db.decode_message(m.arbitration_id, bytes(m.data))
+        assert set(signals) >= {"CRC", "Counter"}, names[m.arbitration_id]
+        got = rx.decode(m.arbitration_id, bytes(m.data))
+        assert got.accepted, f"frame {i} ({names[m.arbitration_id]}): {got.reason}"
+    sensors = [db.decode_message(SENSORS_ID, bytes(m.data)) for m in bench.dumped if m.arbitration_id == SENSORS_ID]
+    x_max = db.get_message_by_frame_id(SENSORS_ID).get_signal_by_name("x_L").maximum
+    assert all(abs(float(s["x_L"])) <= x_max for s in sensors)
+
+
+# --------------------------------------------------------------------------------------------
+# 3. the bench's log through can-utils
+# --------------------------------------------------------------------------------------------
+def test_canplayer_replays_the_bench_log_onto_vcan0(bench: BenchRun, tmp_path: Path) -> None:
+    dump = Candump(tmp_path / "replayed.log")
+    # the log names vcan0 as its interface, so canplayer sends there without a mapping
+    proc = subprocess.run(
+        [_tool("canplayer"), "-I", str(bench.log)], capture_output=True, text=True, timeout=GUEST_TIMEOUT_S
+    )
+    replayed = dump.stop()
+    assert proc.returncode == 0, proc.stderr
+    assert _frames(replayed) == _frames(bench.log_msgs)
+
+
+def _asc_frames(path: Path) -> list[Frame]:
+    """The classic-CAN frame lines of an ASC file: ``<t> <ch> <id> Rx d <dlc> <bytes...>``."""
+    out: list[Frame] = []
+    for line in path.read_text().splitlines():
+        f = line.split()
+        if len(f) >= 6 and f[3] == "Rx" and f[4] == "d":
+            dlc = int(f[5])
+            out.append((int(f[2].rstrip("x"), 16), bytes(int(b, 16) for b in f[6 : 6 + dlc])))
+    return out
+
+
+def test_log2asc_converts_the_bench_log(bench: BenchRun, tmp_path: Path) -> None:
+    asc = tmp_path / "bus.asc"
+    proc = subprocess.run(
+        [_tool("log2asc"), "-I", str(bench.log), "-O", str(asc), IFACE], capture_output=True, text=True, timeout=600
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert _asc_frames(asc) == _frames(bench.log_msgs)
+
+
+# --------------------------------------------------------------------------------------------
+# 4. foreign frames from cansend, received by the ECU's CAN layer
+# --------------------------------------------------------------------------------------------
+@contextlib.contextmanager
+def _receiver() -> Iterator[can.BusABC]:
+    bus = can.Bus(interface="socketcan", channel=IFACE, can_filters=[{"can_id": SENSORS_ID, "can_mask": 0x7FF}])
+    try:
+        yield bus
+    finally:
+        bus.shutdown()
+
+
+def _inject(bus: can.BusABC, data: bytes) -> tuple[int, bytes]:
+    """cansend one PlantSensors frame; what the receiver got (its arrival in us, its data)."""
+    _cansend(SENSORS_ID, data)
+    msg = bus.recv(timeout=60)
+    assert msg is not None, "the injected frame did not arrive"
+    assert msg.arbitration_id == SENSORS_ID
+    return round(msg.timestamp * 1e6), bytes(msg.data)
+
+
+@pytest.mark.parametrize("backend", ["sil", "mil"])
+def test_injected_bad_crc_and_stale_counter_are_rejected_and_counted(backend: str) -> None:
+    from ecu_emulator.canbus import codec
+    from ecu_emulator.ecu_can_layer import make_can_layer
+
+    layer = make_can_layer(backend)
+    x, pp, pr = 0.0123, 5.0e6, 3.2e6
+    good = [codec.encode_plant_sensors(x, pp, pr, counter=c) for c in (0, 1)]
+    bad_crc = bytes([good[1][0] ^ 0x5A]) + good[1][1:]
+    with _receiver() as bus:
+        t, d = _inject(bus, good[0])
+        first = layer.rx(t, SENSORS_ID, d)
+        assert first is not None, "a valid frame is accepted"
+        assert abs(first.meas.x_L - x) <= codec.resolution(codec.PLANT_SENSORS, "x_L")
+        t, d = _inject(bus, bad_crc)
+        assert layer.rx(t, SENSORS_ID, d) is None
+        t, d = _inject(bus, good[0])  # counter 0 again: a frozen sender
+        assert layer.rx(t, SENSORS_ID, d) is None
+        c = layer.counts
+        assert c["rx_crc_errors"] == 1
+        assert c["rx_counter_errors"] == 1
+        assert c["rejected"] == 2
+        assert layer.latest() == first, "the mailbox kept the last good sample"
+        t, d = _inject(bus, good[1])  # the next counter after the last accepted one
+        again = layer.rx(t, SENSORS_ID, d)
+        assert again is not None and again.counter == 1
+        assert layer.counts["rejected"] == 2
