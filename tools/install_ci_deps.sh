@@ -4,10 +4,13 @@
 #   cppcheck                                    -> make -C firmware misra
 #   gcc, make                                   -> make -C firmware host / test (usually present)
 #   valgrind                                    -> callgrind instruction counts (tests/test_fw_build.py)
+#   qemu-system-x86, busybox-static, kmod       -> the SocketCAN VM of make test-vcan (tools/vm/)
+#   can-utils, iproute2                         -> candump/cansend/canplayer/log2asc, ip (tests/test_vcan.py)
 # Packages already installed are left alone; apt-get runs only when something is missing.
 set -euo pipefail
 
-PACKAGES=(gcc make gcc-arm-none-eabi libnewlib-arm-none-eabi cppcheck valgrind)
+PACKAGES=(gcc make gcc-arm-none-eabi libnewlib-arm-none-eabi cppcheck valgrind
+          qemu-system-x86 busybox-static kmod can-utils iproute2)
 
 missing=()
 for pkg in "${PACKAGES[@]}"; do
@@ -44,7 +47,8 @@ if ! "${SUDO[@]}" apt-get install -y -q --no-install-recommends "${missing[@]}";
     "${SUDO[@]}" apt-get install -y -q --no-install-recommends "${missing[@]}"
 fi
 
-for tool in arm-none-eabi-gcc arm-none-eabi-nm arm-none-eabi-size cppcheck make valgrind; do
+for tool in arm-none-eabi-gcc arm-none-eabi-nm arm-none-eabi-size cppcheck make valgrind \
+        qemu-system-x86_64 busybox depmod candump ip; do
     command -v "$tool" >/dev/null 2>&1 || { echo "install_ci_deps: $tool still missing" >&2; exit 1; }
 done
 echo "install_ci_deps: done"

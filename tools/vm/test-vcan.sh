@@ -6,7 +6,10 @@
 # with the reason, and exit status 0. ASEHA_VCAN_VM=1 forces the VM even when vcan0 exists here.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
-PYTEST=(.venv/bin/pytest -q -m vcan tests/test_vcan.py)
+COLOR=no
+[ -t 1 ] && COLOR=yes
+# --durations: each test's time in the guest (setup = the shared bench run), for docs/vm.md.
+PYTEST=(.venv/bin/pytest -q -m vcan --color="$COLOR" --durations=0 --durations-min=0.5 tests/test_vcan.py)
 
 if [ -e /sys/class/net/vcan0 ] && [ "${ASEHA_VCAN_VM:-0}" != 1 ]; then
     exec "${PYTEST[@]}" "$@"
@@ -20,8 +23,9 @@ t0=$(date +%s)
 bash tools/vm/run.sh -- "${PYTEST[@]}" "$@"
 rc=$?
 set -e
-echo "test-vcan: VM run took $(( $(date +%s) - t0 )) s wall (boot included), exit status $rc"
-if [ "$rc" -eq 125 ]; then
+if [ "$rc" -ne 125 ]; then
+    echo "test-vcan: VM run took $(( $(date +%s) - t0 )) s wall (boot included), exit status $rc"
+else
     if [ "${CI:-}" = true ]; then
         echo "test-vcan: FAILED: the VM could not run (see above); CI=true requires it" >&2
         exit 1
