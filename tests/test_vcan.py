@@ -5,13 +5,15 @@ vcan0 exists: on this machine's kernel (no CONFIG_CAN) that is inside the small 
 Without vcan0 they skip with the reason, except under CI=true or inside that VM (ASEHA_IN_VM=1),
 where they fail. can-utils 2020.11 (Debian 12) is what CI installs.
 
-1. ``aseha run --bus socketcan --channel vcan0`` completes, holds the barrier, and its frame
-   counters agree with its own bus log; the same run on the python-can ``virtual`` bus gives the
-   same bus log byte for byte (the transport changes nothing).
+1. The bench over vcan0 (``run_over_bus`` with the socketcan interface, as ``aseha run --bus
+   socketcan`` calls it) completes, holds the barrier, and its frame counters agree with its own
+   bus log; the same run on the python-can ``virtual`` bus gives the same bus log byte for byte
+   (the transport changes nothing); ``aseha run --bus socketcan --channel vcan0`` gives the same.
 2. ``candump -L vcan0`` running beside it records every frame, in order; each one decodes with
    the DBC (cantools) and passes the E2E checks in sequence.
-3. The bench's ``.log`` is accepted by can-utils: ``canplayer`` puts the same frames back on vcan0
-   (candump gets them), ``log2asc`` converts them all.
+3. The bench's ``.log`` (the writer of ``--out DIR --log-format log``) is accepted by can-utils:
+   ``canplayer`` puts the same frames back on vcan0 (candump gets them), ``log2asc`` converts
+   them all.
 4. Frames injected with ``cansend``: a PlantSensors frame with a bad CRC and one with a repeated
    (stale) alive counter are rejected and counted by the ECU's receive layer, firmware (SIL) and
    Python reference (MIL) alike; a valid frame after them is accepted again.
@@ -141,39 +143,54 @@ class Candump:
 # --------------------------------------------------------------------------------------------
 @dataclass
 class BenchRun:
-    rc: int
-    stderr: str
-    summary: dict[str, Any]
+    summary: dict[str, Any]  # the run's metrics, with "bus", "frames" and "diverged"
     log: Path
     log_msgs: list[can.Message]
     dumped: list[can.Message]  # what candump recorded during the run
 
 
-def _aseha() -> str:
-    beside = Path(sys.executable).with_name("aseha")
-    return str(beside) if beside.exists() else (shutil.which("aseha") or "aseha")
+def _run_in_process(interface: str, log_dir: Path) -> dict[str, Any]:
+    """The closed loop of ``aseha run --duration 0.3`` (step scenario, default parameters, SIL)
+    over ``interface``:vcan0, with its bus log in ``log_dir`` (what ``--out DIR --log-format log``
+    writes, without the trace and plots, which cost over a minute in the guest)."""
+    from ecu_emulator.bus_bench import BusOptions, run_over_bus
+    from ecu_emulator.config import load_params
+    from ecu_emulator.scenario import load_scenario
+
+    sc = dataclasses.replace(load_scenario("step"), duration=DURATION_S)
+    opts = BusOptions(interface=interface, channel=IFACE, log_dir=log_dir, log_format="log")
+    r = run_over_bus(sc, load_params("default"), "PABESO", "DBLF-CFBC", "sil", opts)
+    return {
+        **r.metrics,
+        "bus": r.extra["bus"],
+        "frames": r.extra["frames"],
+        "diverged": r.diverged,
+        "log": r.extra["log"],
+    }
 
 
 @pytest.fixture(scope="module")
 def bench(tmp_path_factory: pytest.TempPathFactory) -> BenchRun:
     d = tmp_path_factory.mktemp("bench_vcan")
     dump = Candump(d / "candump.log")
-    cmd = [_aseha(), "run", "--bus", "socketcan", "--channel", IFACE, "--duration", str(DURATION_S), "--json"]
-    cmd += ["--out", str(d / "out"), "--log-format", "log"]
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=GUEST_TIMEOUT_S)
+    summary = _run_in_process("socketcan", d / "out")
     dumped = dump.stop()
-    assert proc.returncode == 0, f"aseha run over {IFACE} failed ({proc.returncode}): {proc.stderr.strip()}"
-    summary = json.loads(proc.stdout.strip().splitlines()[-1])
-    log = Path(summary["out"]["metrics"]).parent / "bus.log"
-    return BenchRun(proc.returncode, proc.stderr, summary, log, _read_log(log), dumped)
+    log = Path(summary["log"])
+    return BenchRun(summary, log, _read_log(log), dumped)
 
 
 def _count(frames: list[Frame], frame_id: int) -> int:
     return sum(1 for f, _ in frames if f == frame_id)
 
 
+def _dbc() -> cantools.database.can.Database:
+    db = cantools.database.load_file(str(DBC))
+    assert isinstance(db, cantools.database.can.Database)
+    return db
+
+
 def _cycle_s(name: str) -> float:
-    cycle_ms = cantools.database.load_file(str(DBC)).get_message_by_name(name).cycle_time
+    cycle_ms = _dbc().get_message_by_name(name).cycle_time
     assert cycle_ms, f"{name} has no GenMsgCycleTime in {DBC.name}"
     return float(cycle_ms) * 1e-3
 
@@ -206,20 +223,29 @@ def test_bench_over_vcan0_completes_within_the_barrier(bench: BenchRun) -> None:
 
 
 def test_socketcan_run_matches_the_virtual_bus_byte_for_byte(bench: BenchRun, tmp_path: Path) -> None:
-    """The same scenario on python-can's in-process ``virtual`` bus (same channel name, so the log
-    lines can be equal): identical bus log and identical metrics."""
-    from ecu_emulator.bus_bench import BusOptions, run_over_bus
-    from ecu_emulator.config import load_params
-    from ecu_emulator.scenario import load_scenario
+    """The same run on python-can's in-process ``virtual`` bus (same channel name, so the log
+    lines can be equal): identical bus log, counters and metrics."""
+    virtual = _run_in_process("virtual", tmp_path)
+    assert Path(virtual["log"]).read_bytes() == bench.log.read_bytes()
+    assert virtual["frames"] == bench.summary["frames"]
+    for key in ("rmse_xi1_m", "max_abs_xi1_m", "min_margin_m", "std_u_A", "rmse_e4", "violations"):
+        assert virtual[key] == bench.summary[key], key
 
-    sc = dataclasses.replace(load_scenario("step"), duration=DURATION_S)
-    opts = BusOptions(interface="virtual", channel=IFACE, log_dir=tmp_path, log_format="log")
-    r = run_over_bus(sc, load_params("default"), "PABESO", "DBLF-CFBC", bench.summary["backend"], opts)
-    assert r.extra["log"] is not None
-    assert Path(r.extra["log"]).read_bytes() == bench.log.read_bytes()
-    assert r.extra["frames"] == bench.summary["frames"]
-    for key in ("rmse_xi1_m", "max_abs_xi1_m", "min_margin_m", "std_u_A", "rmse_e4"):
-        assert r.metrics[key] == bench.summary[key], key
+
+def _aseha() -> str:
+    beside = Path(sys.executable).with_name("aseha")
+    return str(beside) if beside.exists() else (shutil.which("aseha") or "aseha")
+
+
+def test_aseha_cli_runs_over_vcan0(bench: BenchRun) -> None:
+    """``aseha run --bus socketcan --channel vcan0`` as a user types it: the same run."""
+    cmd = [_aseha(), "run", "--bus", "socketcan", "--channel", IFACE, "--duration", str(DURATION_S), "--json"]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=GUEST_TIMEOUT_S)
+    assert proc.returncode == 0, f"aseha run over {IFACE} failed ({proc.returncode}): {proc.stderr.strip()}"
+    s = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert (s["bus"], s["backend"], s["diverged"], s["violations"]) == ("socketcan", "sil", None, 0)
+    assert s["frames"] == bench.summary["frames"]
+    assert s["rmse_xi1_m"] == bench.summary["rmse_xi1_m"]
 
 
 # --------------------------------------------------------------------------------------------
@@ -237,17 +263,20 @@ def test_candump_records_every_frame_of_the_run(bench: BenchRun) -> None:
 def test_candump_frames_decode_with_the_dbc_and_pass_e2e(bench: BenchRun) -> None:
     from ecu_emulator.canbus import codec
 
-    db = cantools.database.load_file(str(DBC))
+    db = _dbc()
     rx = codec.Receiver()
-    names = {f: db.get_message_by_frame_id(f).name for f in (SENSORS_ID, VALVE_ID, *STATUS_IDS)}
-    for i, m in enumerate(bench.dumped):
-        signals = db.decode_message(m.arbitration_id, bytes(m.data))
-        assert set(signals) >= {"CRC", "Counter"}, names[m.arbitration_id]
-        got = rx.decode(m.arbitration_id, bytes(m.data))
-        assert got.accepted, f"frame {i} ({names[m.arbitration_id]}): {got.reason}"
-    sensors = [db.decode_message(SENSORS_ID, bytes(m.data)) for m in bench.dumped if m.arbitration_id == SENSORS_ID]
     x_max = db.get_message_by_frame_id(SENSORS_ID).get_signal_by_name("x_L").maximum
-    assert all(abs(float(s["x_L"])) <= x_max for s in sensors)
+    assert x_max is not None
+    for i, m in enumerate(bench.dumped):
+        msg = db.get_message_by_frame_id(m.arbitration_id)
+        signals = msg.decode(bytes(m.data), decode_choices=False)
+        assert isinstance(signals, dict)
+        assert set(signals) == {sig.name for sig in msg.signals}, msg.name
+        if msg.frame_id == SENSORS_ID:
+            x = signals["x_L"]
+            assert isinstance(x, int | float) and abs(x) <= x_max
+        got = rx.decode(m.arbitration_id, bytes(m.data))
+        assert got.accepted, f"frame {i} ({msg.name}): {got.reason}"
 
 
 # --------------------------------------------------------------------------------------------
