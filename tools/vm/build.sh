@@ -51,9 +51,12 @@ mkdir -p "$OUT/dl"
 DEB="$(ls "$OUT"/dl/"${PKG}"_*.deb 2>/dev/null | head -n 1 || true)"
 if [ -z "$DEB" ]; then
     echo "tools/vm/build.sh: downloading $PKG (about 70 MB)" >&2
-    (cd "$OUT/dl" && apt-get download -qq "$PKG" 2>&1 | grep -v '^W: Download is performed unsandboxed' >&2) \
-        || die "apt-get download $PKG failed (is a Debian mirror reachable? try \`apt-get update\`)"
-    DEB="$(ls "$OUT"/dl/"${PKG}"_*.deb | head -n 1)"
+    # (as root, apt warns that it downloads unsandboxed: dropped; its exit status is kept)
+    (cd "$OUT/dl" && apt-get download -qq "$PKG" 2>&1) > "$OUT/dl/apt.log" \
+        || { cat "$OUT/dl/apt.log" >&2; die "apt-get download $PKG failed (is a Debian mirror reachable? try \`apt-get update\`)"; }
+    grep -v '^W: Download is performed unsandboxed' "$OUT/dl/apt.log" >&2 || true
+    DEB="$(ls "$OUT"/dl/"${PKG}"_*.deb 2>/dev/null | head -n 1 || true)"
+    [ -n "$DEB" ] || die "apt-get download $PKG left no .deb in $OUT/dl"
 fi
 
 rm -rf "$OUT/kernel"
