@@ -8,10 +8,13 @@
 #   qemu-system-arm                             -> PIL on the Cortex-M4 (tests/test_pil.py)
 #   clang, libclang-rt-14-dev                   -> libFuzzer harness (tests/test_fuzz.py); Debian 12's
 #                                                  clang 14 finds libclang_rt.fuzzer/asan/ubsan there
+#   qemu-system-x86, busybox-static, kmod       -> the SocketCAN VM of make test-vcan (tools/vm/)
+#   can-utils, iproute2                         -> candump/cansend/canplayer/log2asc, ip (tests/test_vcan.py)
 # Packages already installed are left alone; apt-get runs only when something is missing.
 set -euo pipefail
 
-PACKAGES=(gcc make gcc-arm-none-eabi libnewlib-arm-none-eabi cppcheck valgrind clang-format qemu-system-arm clang libclang-rt-14-dev)
+PACKAGES=(gcc make gcc-arm-none-eabi libnewlib-arm-none-eabi cppcheck valgrind clang-format
+          qemu-system-arm clang libclang-rt-14-dev qemu-system-x86 busybox-static kmod can-utils iproute2)
 
 missing=()
 for pkg in "${PACKAGES[@]}"; do
@@ -48,7 +51,8 @@ if ! "${SUDO[@]}" apt-get install -y -q --no-install-recommends "${missing[@]}";
     "${SUDO[@]}" apt-get install -y -q --no-install-recommends "${missing[@]}"
 fi
 
-for tool in arm-none-eabi-gcc arm-none-eabi-nm arm-none-eabi-size cppcheck make valgrind clang-format qemu-system-arm clang; do
+for tool in arm-none-eabi-gcc arm-none-eabi-nm arm-none-eabi-size cppcheck make valgrind clang-format \
+        qemu-system-arm clang qemu-system-x86_64 busybox depmod candump ip; do
     command -v "$tool" >/dev/null 2>&1 || { echo "install_ci_deps: $tool still missing" >&2; exit 1; }
 done
 echo "install_ci_deps: done"
