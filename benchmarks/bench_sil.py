@@ -9,13 +9,20 @@ ecu_step() including its call, and the inclusive cost of each module's entry poi
 measured by its own run collecting only inside it, --toggle-collect=FUNC):
 
   model       aseha_model_base() + aseha_model_gamma() (eq. 6 terms, two square roots)
-  observer    pabeso_estimate() + pabeso_propagate() (bandwidth law, gains, one RK4 step)
+  observer    pabeso_estimate() + pabeso_advance() (bandwidth law, gains, one RK4 step)
   controller  dblf_cfbc_step() without aseha_model_gamma()
-  glue        the rest of ecu_step() (range checks, nm -> Q31, outputs)
+  fast_est    fast_est_step() + fast_est_rk4() (the delay compensator's estimator: its time
+              update and the prediction's sub-steps; the applied input they need excluded)
+  timing      ecu_timing_echo() + ecu_timing_hb() (the echo, the applied input of each step)
+  glue        the rest of ecu_step() (range checks, nm -> Q31, mode machine, horizon,
+              reference extrapolation, outputs)
 
-Cases: "deadzone" (P_L inside PABESO's deadzone, w = w_min: the default scenarios) and
-"adapting" (P_L outside it: tanh and new gains every step). The goal of issue 3 is <= 1,500
-instructions for observer + controller. Exit code 2 names a missing tool (cc, valgrind).
+Cases: "deadzone" (P_L inside PABESO's deadzone, w = w_min: the default scenarios),
+"adapting" (P_L outside it: tanh and new gains every step), both without delay (horizon 0: the
+paper's algorithm), and "delay500" / "delay4500" (the deadzone case with a constant echoed
+sampling-to-actuation delay of 0.5 / 4.5 ms: horizon 500 / 4500 us, 1 / 5 prediction sub-steps).
+The goal of the earlier firmware work was <= 1,500 instructions for observer + controller. Exit
+code 2 names a missing tool (cc, valgrind).
 """
 
 from __future__ import annotations
@@ -31,14 +38,19 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 FW = ROOT / "firmware"
 CFLAGS = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-Wconversion", "-Wsign-conversion", "-O2", "-g"]
-CASES = ("deadzone", "adapting")
+CASES = ("deadzone", "adapting", "delay500", "delay4500")
 N_WARM, N_MEAS = 200, 1000  # bench_ecu.c
 FUNCS = (
     "aseha_model_base",
     "aseha_model_gamma",
     "pabeso_estimate",
-    "pabeso_propagate",
+    "pabeso_advance",
+    "pabeso_bridge",
     "dblf_cfbc_step",
+    "fast_est_step",
+    "fast_est_rk4",
+    "ecu_timing_echo",
+    "ecu_timing_hb",
     "bench_window",
     "bench_harness",
 )
@@ -83,15 +95,19 @@ def measure(exe: Path, case: str, work: Path, funcs: tuple[str, ...] = FUNCS) ->
     # entry points run N_WARM + N_MEAS times in the process: scale to the measured window
     scale = N_MEAS / (N_WARM + N_MEAS)
     model = (per["aseha_model_base"] + per["aseha_model_gamma"]) * scale
-    observer = (per["pabeso_estimate"] + per["pabeso_propagate"]) * scale
+    observer = (per["pabeso_estimate"] + per["pabeso_advance"] + per["pabeso_bridge"]) * scale
     controller = (per["dblf_cfbc_step"] - per["aseha_model_gamma"]) * scale
+    fast_est = (per["fast_est_step"] + per["fast_est_rk4"]) * scale
+    timing = (per["ecu_timing_echo"] + per["ecu_timing_hb"]) * scale
     return {
         "ecu_step": step,
         "model": model,
         "observer": observer,
         "controller": controller,
+        "fast_est": fast_est,
+        "timing": timing,
         "observer_plus_controller": observer + controller,
-        "glue": step - model - observer - controller,
+        "glue": step - model - observer - controller - fast_est - timing,
     }
 
 
@@ -117,11 +133,11 @@ def main(argv: list[str] | None = None) -> int:
         print(json.dumps(res))
         return 0
     print("host instructions per ECU step (callgrind, -O2, default configuration)")
-    keys = ("ecu_step", "model", "observer", "controller", "glue", "observer_plus_controller")
+    keys = ("ecu_step", "model", "observer", "controller", "fast_est", "timing", "glue", "observer_plus_controller")
     print(f"  {'':<26}" + "".join(f"{c:>12}" for c in CASES))
     for k in keys:
         print(f"  {k:<26}" + "".join(f"{res[c][k]:>12.0f}" for c in CASES))
-    print("  (goal of issue 3: observer + controller <= 1500)")
+    print("  (earlier goal: observer + controller <= 1500)")
     return 0
 
 

@@ -33,9 +33,11 @@ from ecu_emulator.scenario import BUILTIN
 
 ROOT = Path(__file__).resolve().parents[1]
 
-# regression guards of benchmarks/bench_sil.py (measured 1961 / 2178 when written; goal:
-# observer + controller <= 1500, which the deadzone case misses by about 4 %)
-MAX_INSTR_PER_STEP = {"deadzone": 2250, "adapting": 2500}
+# regression guards of benchmarks/bench_sil.py, about 15 % above the measured cost of the
+# delay-aware task (3450 / 3667 without delay, 4432 / 7382 with an echoed 0.5 / 4.5 ms delay;
+# the paper's task alone was 1937 / 2154: the second estimator's RK4, the time-aligned applied
+# input and the echo handling are the difference, firmware/README.md "Performance")
+MAX_INSTR_PER_STEP = {"deadzone": 4000, "adapting": 4250, "delay500": 5100, "delay4500": 8500}
 
 
 def test_generated_default_config_is_current() -> None:

@@ -246,6 +246,7 @@ static void ecu_run(ecu_t *e, const ecu_in_t *in, uint32_t sample, uint32_t fl_i
     {
         ecu_timing_echo(&e->tim, k, in->echo_src, in->echo_age_valid, in->echo_age_us);
     }
+    ecu_timing_prepare(&e->tim, k);
     /* 2. time update to s_k */
     if (e->have_k != 0U)
     {

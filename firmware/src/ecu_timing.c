@@ -65,6 +65,8 @@ void ecu_timing_reset(ecu_timing_t *t)
     }
     t->head = 0U;
     t->n = 0U;
+    t->pa_k = 0U;
+    t->pa_valid = 0U;
 }
 
 /* The newest measured command, or NULL. */
@@ -83,24 +85,32 @@ static const ecu_cmd_t *tim_newest_measured(const ecu_timing_t *t)
     return m;
 }
 
+/* dhat from the newest measured command m (NULL: none), compensation on */
+static int32_t tim_dhat(const aseha_timing_cfg_t *cfg, const ecu_cmd_t *m, uint32_t src,
+                        uint32_t r_us)
+{
+    int32_t d;
+    if (m == NULL)
+    {
+        d = cfg->d0_us;
+    }
+    else
+    {
+        /* |terms| < 2^31 each, the slot term < 2^31 x 3900: the sum fits int64 */
+        const int64_t v = (int64_t)m->d_us + ecu_timing_diff(r_us, m->r_us)
+                          - (ecu_timing_diff(src, m->src) * (int64_t)cfg->T_us);
+        d = (v < 0) ? 0 : tim_sat_us(v);
+    }
+    return d;
+}
+
 int32_t ecu_timing_dhat(const ecu_timing_t *t, uint32_t src, uint32_t r_us)
 {
     const aseha_timing_cfg_t *cfg = t->cfg;
     int32_t d = 0;
     if (cfg->delay_comp != 0U)
     {
-        const ecu_cmd_t *m = tim_newest_measured(t);
-        if (m == NULL)
-        {
-            d = cfg->d0_us;
-        }
-        else
-        {
-            /* |terms| < 2^31 each, the slot term < 2^31 x 3900: the sum fits int64 */
-            const int64_t v = (int64_t)m->d_us + ecu_timing_diff(r_us, m->r_us)
-                              - (ecu_timing_diff(src, m->src) * (int64_t)cfg->T_us);
-            d = (v < 0) ? 0 : tim_sat_us(v);
-        }
+        d = tim_dhat(cfg, tim_newest_measured(t), src, r_us);
     }
     return d;
 }
@@ -109,6 +119,7 @@ void ecu_timing_echo(ecu_timing_t *t, uint32_t k, uint32_t src, uint32_t age_val
 {
     const aseha_timing_cfg_t *cfg = t->cfg;
     const int64_t T = (int64_t)cfg->T_us;
+    t->pa_valid = 0U;
     if (cfg->delay_comp != 0U)
     {
         uint32_t i;
@@ -126,12 +137,13 @@ void ecu_timing_echo(ecu_timing_t *t, uint32_t k, uint32_t src, uint32_t age_val
                 }
             }
         }
+        const ecu_cmd_t *m = tim_newest_measured(t);
         for (i = 0U; i < t->n; i++)
         {
             ecu_cmd_t *c = tim_at(t, i);
             if (c->measured == 0U)
             {
-                int32_t d = ecu_timing_dhat(t, c->src, c->r_us);
+                int32_t d = tim_dhat(cfg, m, c->src, c->r_us);
                 if (ecu_timing_diff(c->src, src) > 0)
                 {
                     /* newer than the command in effect at s_k: not applied yet */
@@ -147,6 +159,7 @@ void ecu_timing_echo(ecu_timing_t *t, uint32_t k, uint32_t src, uint32_t age_val
 void ecu_timing_add(ecu_timing_t *t, uint32_t src, int32_t u_nA, uint32_t r_us, int32_t d_us)
 {
     ecu_cmd_t *c;
+    t->pa_valid = 0U;
     if (t->n == ECU_RING)
     {
         t->head = (t->head + 1U) % ECU_RING; /* drop the oldest */
@@ -179,10 +192,35 @@ static void seg_push(ecu_segments_t *seg, int64_t len, int32_t u)
     }
 }
 
+/* the FIFO apply times relative to s_k (ecu_timing_prepare) */
+static void tim_apply_times(const ecu_timing_t *t, uint32_t k, int64_t pa[ECU_RING])
+{
+    const int64_t T = (int64_t)t->cfg->T_us;
+    int64_t prev = 0;
+    uint32_t i;
+    for (i = 0U; i < t->n; i++)
+    {
+        const ecu_cmd_t *c = tim_at_c(t, i);
+        int64_t p = (ecu_timing_diff(c->src, k) * T) + (int64_t)c->d_us;
+        if ((i > 0U) && (p < prev))
+        {
+            p = prev; /* in the order they were sent */
+        }
+        pa[i] = p;
+        prev = p;
+    }
+}
+
+void ecu_timing_prepare(ecu_timing_t *t, uint32_t k)
+{
+    tim_apply_times(t, k, t->pa);
+    t->pa_k = k;
+    t->pa_valid = 1U;
+}
+
 static void tim_segments(const ecu_timing_t *t, uint32_t k, int32_t t0_us, int32_t t1_us,
                          ecu_segments_t *seg)
 {
-    const int64_t T = (int64_t)t->cfg->T_us;
     const int64_t t0 = (int64_t)t0_us;
     const int64_t t1 = (int64_t)t1_us;
     seg->n = 0U;
@@ -192,37 +230,32 @@ static void tim_segments(const ecu_timing_t *t, uint32_t k, int32_t t0_us, int32
     }
     else
     {
-        int32_t u_cur = tim_at_c(t, 0U)->u_nA; /* before the first command: its value */
+        int64_t local[ECU_RING];
+        const int64_t *pa = t->pa;
+        uint32_t i = t->n;
+        int32_t u_cur;
         int64_t ta = t0;
-        int64_t prev = 0;
-        uint32_t done = 0U;
-        uint32_t i;
-        for (i = 0U; (i < t->n) && (done == 0U); i++)
+        if ((t->pa_valid == 0U) || (t->pa_k != k))
         {
-            const ecu_cmd_t *c = tim_at_c(t, i);
-            int64_t p = (ecu_timing_diff(c->src, k) * T) + (int64_t)c->d_us;
-            if ((i > 0U) && (p < prev))
+            tim_apply_times(t, k, local);
+            pa = local;
+        }
+        /* pa is non-decreasing: the commands in effect by t0 are a prefix; the last of them
+         * (or, before the first command, its value) is the input at t0 */
+        while ((i > 0U) && (pa[i - 1U] > t0))
+        {
+            i--;
+        }
+        u_cur = tim_at_c(t, (i > 0U) ? (i - 1U) : 0U)->u_nA;
+        while ((i < t->n) && (pa[i] < t1))
+        {
+            if (pa[i] > ta)
             {
-                p = prev; /* in the order they were sent */
+                seg_push(seg, pa[i] - ta, u_cur);
             }
-            prev = p;
-            if (p <= t0)
-            {
-                u_cur = c->u_nA;
-            }
-            else if (p >= t1)
-            {
-                done = 1U;
-            }
-            else
-            {
-                if (p > ta)
-                {
-                    seg_push(seg, p - ta, u_cur);
-                }
-                u_cur = c->u_nA;
-                ta = p;
-            }
+            u_cur = tim_at_c(t, i)->u_nA;
+            ta = pa[i];
+            i++;
         }
         seg_push(seg, t1 - ta, u_cur);
     }

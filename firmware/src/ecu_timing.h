@@ -57,6 +57,11 @@ typedef struct
     ecu_cmd_t c[ECU_RING]; /**< c[(head + i) % ECU_RING], i = 0 (oldest) .. n - 1 (newest) */
     uint32_t head;         /**< index of the oldest command */
     uint32_t n;            /**< commands held, 0..ECU_RING */
+    /* apply times p_c = (src_c - k) T + d_c relative to s_k, made non-decreasing (FIFO), in
+     * ring order from the oldest; valid for slot pa_k until the ring changes */
+    int64_t pa[ECU_RING]; /**< Q0 us */
+    uint32_t pa_k;        /**< the slot they are relative to */
+    uint32_t pa_valid;    /**< 1: pa[] is current for pa_k */
 } ecu_timing_t;
 
 /** The applied command over an interval: n pieces (len_us[i], u_nA[i]) in time order. */
@@ -123,6 +128,18 @@ int32_t ecu_timing_dhat(const ecu_timing_t *t, uint32_t src, uint32_t r_us);
  * <b>Scaling and overflow behaviour:</b> none.
  */
 void ecu_timing_add(ecu_timing_t *t, uint32_t src, int32_t u_nA, uint32_t r_us, int32_t d_us);
+
+/**
+ * @brief  Compute the apply times of the commands relative to s_k once (ecu_timing_segments()
+ *         and ecu_timing_hb() for the same k then only look them up).
+ * @param[in,out] t  instance.
+ * @param[in]     k  reference slot.
+ *
+ * <b>Scaling and overflow behaviour:</b> (src - k) T + d in int64 (no wrap for any slot
+ * distance); the running maximum makes them non-decreasing.  Invalidated by
+ * ecu_timing_echo(), ecu_timing_add() and ecu_timing_reset().
+ */
+void ecu_timing_prepare(ecu_timing_t *t, uint32_t k);
 
 /**
  * @brief  The applied command over [t0, t1] (us relative to s_k) as pieces.
