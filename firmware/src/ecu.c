@@ -111,16 +111,18 @@ static void ecu_time_update(ecu_t *e, uint32_t k, uint32_t *fl)
     {
         /* the period of the last release holds its innovation; a gap longer than ECU_GAP_MAX
          * advances only the last ECU_GAP_MAX periods, without innovation */
-        uint32_t capped = 0U;
-        uint32_t steps = ECU_GAP_MAX;
+        uint32_t held_first;
+        uint32_t steps;
         uint32_t i;
         if (gap > (int64_t)ECU_GAP_MAX)
         {
-            capped = 1U;
+            held_first = 0U;
+            steps = ECU_GAP_MAX;
             *fl |= ASEHA_F_SLOT_GAP;
         }
         else
         {
+            held_first = 1U;
             steps = (uint32_t)gap;
         }
         for (i = 0U; i < steps; i++)
@@ -132,9 +134,9 @@ static void ecu_time_update(ecu_t *e, uint32_t k, uint32_t *fl)
                                              &e->terms);
             const int32_t z4 = e->obs.z[3];
             uint32_t held = 0U;
-            if ((i == 0U) && (capped == 0U))
+            if (i == 0U)
             {
-                held = 1U;
+                held = held_first;
             }
             pabeso_advance(&e->obs, &e->terms, hb, held);
             fast_est_step(&e->fe, &e->terms, (held != 0U) ? e->eps : 0, hb, z4, cfg->obs.h);

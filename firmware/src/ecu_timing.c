@@ -246,7 +246,7 @@ static void tim_segments(const ecu_timing_t *t, uint32_t k, int32_t t0_us, int32
         {
             i--;
         }
-        u_cur = tim_at_c(t, (i > 0U) ? (i - 1U) : 0U)->u_nA;
+        u_cur = (i > 0U) ? tim_at_c(t, i - 1U)->u_nA : tim_at_c(t, 0U)->u_nA;
         while ((i < t->n) && (pa[i] < t1))
         {
             if (pa[i] > ta)
