@@ -30,7 +30,7 @@ from sil_support import Recording, firmware
 
 from ecu_emulator.config import DEFAULT, ParamSet
 from ecu_emulator.ecu.filters import CommandFilter, Compensator
-from ecu_emulator.ecu.mil.observers import error_matrix, gains, sampled_error_transition
+from ecu_emulator.ecu.mil.observers import error_matrix, gains, rk4_transition, sampled_error_transition
 from ecu_emulator.ecu.sil.fw_config import FIELDS, build_config, flatten
 
 
@@ -195,12 +195,24 @@ def _jerk_injection(alpha: float, beta: float, T: float) -> np.ndarray:
     return np.abs(T * S)
 
 
-def observer_budget(
+@dataclass
+class ObserverInjection:
+    """What one RK4 step of the firmware's observer adds to |SIL - MIL| of z (state units), by
+    cause; the state remainders (error feedback) separately; the bandwidth's budget; and
+    T |S(TA)| (the map of a constant input over one step, for inputs from elsewhere)."""
+
+    parts: dict[str, np.ndarray]
+    lsb: np.ndarray
+    w: Budget
+    TS: np.ndarray
+
+
+def observer_injection(
     rec: Recording, pair: dict[str, np.ndarray], law: str = "PABESO", ps: ParamSet = DEFAULT
-) -> ObserverBudget:
+) -> ObserverInjection:
     cq = ConfigQuant(ps, law, "DBLF-CFBC")
     mb = model_budget(rec, cq)
-    T, n = rec.T, rec.n
+    T = rec.T
     z_max = [float(np.max(np.abs(pair[f"z{i + 1}"][:, 0]))) for i in range(4)]
     dz_max = [float(np.max(np.abs(np.diff(pair[f"z{i + 1}"][:, 0])))) for i in range(4)]
     u_max = float(np.max(np.abs(rec.u_nA)))
@@ -272,14 +284,20 @@ def observer_budget(
     Sabs = np.maximum.reduce([_jerk_injection(a, b, T) for a, b in itertools.product(al_rng, be_rng)]) / T
     v_jerk = Sabs[:, 2] * T * jerk  # model-term errors enter as a jerk-channel input
     v_gain = Sabs @ inj_gain  # S (T dg e1)
+    inj = {"roundings (stages, products, h)": eps, "model terms as a jerk input": v_jerk, "gains (T l_i w^i, w)": v_gain}
+    return ObserverInjection(inj, LSBz, wb, Sabs * T)
+
+
+def observer_budget(
+    rec: Recording, pair: dict[str, np.ndarray], law: str = "PABESO", ps: ParamSet = DEFAULT
+) -> ObserverBudget:
+    T, n = rec.T, rec.n
+    oi = observer_injection(rec, pair, law, ps)
+    LSBz, wb = oi.lsb, oi.w
     L_M = _l1_corners(pair, ps, T, n, minus_identity=False)
     L_H = _l1_corners(pair, ps, T, n, minus_identity=True)
-    parts = {
-        "roundings (stages, products, h)": L_M @ eps,
-        "model terms as a jerk input": L_M @ v_jerk,
-        "gains (T l_i w^i, w)": L_M @ v_gain,
-        "state remainders (error feedback)": L_H @ LSBz + LSBz,
-    }
+    parts = {name: L_M @ vec for name, vec in oi.parts.items()}
+    parts["state remainders (error feedback)"] = L_H @ LSBz + LSBz
     zb = [Budget() for _ in range(4)]
     for name, vec in parts.items():
         for i in range(4):
@@ -301,9 +319,31 @@ class ControllerBudget:
     signals: dict[str, Budget]
 
 
+@dataclass
+class InputErrors:
+    """Bounds of |SIL - MIL| of the controller's inputs when they are not identical (the whole
+    task: the prediction, the extrapolated reference, PABESO's z4 and e1), SI units; each one is
+    a bound at every release. ``k0_max``: the largest k0 after a barrier restart; ``h_max``: the
+    largest horizon (s)."""
+
+    xi1: float = 0.0  # y - x_d at s_k + H
+    v_d: float = 0.0  # the extrapolated x_d'
+    z2: float = 0.0
+    z3: float = 0.0
+    z4: float = 0.0
+    e1: float = 0.0
+    k0_max: float = 0.0
+    h_max: float = 0.0
+
+
 def controller_budget(
-    rec: Recording, pair: dict[str, np.ndarray], controller: str = "DBLF-CFBC", ps: ParamSet = DEFAULT
+    rec: Recording,
+    pair: dict[str, np.ndarray],
+    controller: str = "DBLF-CFBC",
+    ps: ParamSet = DEFAULT,
+    inp: InputErrors | None = None,
 ) -> ControllerBudget:
+    ie = inp if inp is not None else InputErrors()
     cq = ConfigQuant(ps, "PABESO", controller)
     mb = model_budget(rec, cq)
     cp, T, n = ps.controller, rec.T, rec.n
@@ -324,11 +364,18 @@ def controller_budget(
         rho = 1.0 + cq.val("ctl.k_decay")
         nmax = np.arange(1, n + 1)
         dE = L(30) + cq.err("ctl.k_decay") * float(np.max(nmax * rho ** (nmax - 1)))
-        ddec = cp.k0 * dE + cq.err("ctl.k0") + 0.5 * L(31)
+        k0m = max(cp.k0, ie.k0_max)
+        ddec = k0m * dE + cq.err("ctl.k0") + 0.5 * L(31)
         k.add("k0 exp(-lambda_c t): per-tick decay (remainder carried), k0 quantization", ddec)
+        if ie.k0_max > cp.k0:  # restarted k0' = 2 |xi1|: the two xi1 differ by ie.xi1
+            k.add("restarted k0' = 2 |xi1|", 2 * ie.xi1 + L(31))
+        if ie.h_max > 0.0:  # (1 - lambda_c h): h Q36 and the factor Q30 rounded, then the product
+            k.add("decay at t + h", k0m * (cp.lambda_c * 0.5 * L(36) + 0.5 * L(30)) + 0.5 * L(31))
         k.add("mu_c |z4|, k_inf", z4m * cq.err("ctl.mu_c") + 0.5 * L(31) + cq.err("ctl.k_inf"))
+        if ie.z4 > 0.0:
+            k.add("mu_c |z4| of the inputs", cp.mu_c * ie.z4)
         ge4_max = ps.observer.l[3] * w_m**4 * e1m
-        dge4 = e1m * dG[3] + 0.5 * L(16)
+        dge4 = e1m * dG[3] + 0.5 * L(16) + ps.observer.l[3] * w_m**4 * ie.e1
         kd.add("lambda_c k0 exp", cp.lambda_c * ddec + cp.k0 * cq.err("ctl.lambda_c") + 0.5 * L(29))
         kd.add("mu_c z4'", cp.mu_c * dge4 + ge4_max * cq.err("ctl.mu_c") + 0.5 * L(29))
     else:
@@ -340,7 +387,7 @@ def controller_budget(
     ik_max = 1.0 / k_min
     d_ik = ik_max**2 * dk + 0.5 * L(20)
     r_max = xi1m / k_min
-    d_r = xi1m * d_ik + 0.5 * L(30)
+    d_r = xi1m * d_ik + 0.5 * L(30) + ie.xi1 / k_min
     th_max = min(math.pi / 2 * r_max**2, cp.theta_max)
     d_th = math.pi * r_max * d_r + 0.5 * L(29) + r_max**2 * 0.5 * L(30)
     d_c2 = 7 * L(30) + abs(math.sin(2 * th_max)) * d_th
@@ -348,6 +395,9 @@ def controller_budget(
     d_sec2 = d_c2 / c2_min**2 + 0.5 * L(23)
     xixi1 = math.pi / 2 * xi1m * ik_max**2 / c2_min
     d_xixi1 = xixi1 * (2 * d_ik / (1.0 / float(np.max(pair["k"][:, 0]))) + d_sec2 * c2_min + 2 * L(30)) + 0.5 * L(22)
+    # d(Xi xi1)/d xi1 = Xi (1 + 4 theta tan theta) (Xi = pi / (2 k^2 cos^2 theta))
+    Xi_max = math.pi / 2 / (k_min**2 * c2_min)
+    d_xixi1 += Xi_max * (1 + 4 * th_max * math.tan(th_max)) * ie.xi1
     K1p = 2 * cp.K1 / math.pi
     kmax = float(np.max(pair["k"][:, 0]))
     d_kk = (
@@ -359,6 +409,9 @@ def controller_budget(
     )
     a1 = Budget()
     a1.add("K1 xi1 (2/pi) k^2 cos^2", xi1m * d_kk + 0.5 * L(29))
+    if ie.xi1 > 0.0 or ie.v_d > 0.0:
+        # d/d xi1 of K1p k^2 xi1 cos^2 theta = K1p k^2 (cos^2 theta + 2 theta sin 2 theta)
+        a1.add("xi1, x_d' of the inputs", K1p * kmax**2 * (1 + 2 * th_max) * ie.xi1 + ie.v_d)
     kdot_max = cp.lambda_c * cp.k0 + cp.mu_c * ps.observer.l[3] * w_m**4 * e1m
     a1.add("xi1 k'/k", r_max * dkd + kdot_max * d_r + 0.5 * L(29))
     sig["alpha1"] = a1
@@ -396,13 +449,13 @@ def controller_budget(
         "c1", cp.rho1, ex1 + d_a1, float(np.max(np.abs(in1))), float(np.max(np.abs(np.diff(in1)))), mx["v1"], 29
     )
     sig["v1"] = Budget().add("compensator 1 (l1 1/(1-a))", d_v1)
-    d_xi2 = ex1 + d_v1
+    d_xi2 = ex1 + d_v1 + ie.z2
     xi2_max = float(np.max(np.abs(z[:, 1] - pair["alpha1f"][:, 0] - pair["v1"][:, 0])))
     a2 = Budget()
     a2.add("alpha1f'", ex2)
     a2.add("rho1 v1 + (alpha1f - alpha1)", cp.rho1 * d_v1 + mx["v1"] * cq.err("ctl.c1.rho") + ex1 + d_a1)
     a2.add("Xi xi1", d_xixi1)
-    a2.add("l2 w^2 e1", e1m * dG[1] + 0.5 * L(22))
+    a2.add("l2 w^2 e1", e1m * dG[1] + 0.5 * L(22) + ps.observer.l[1] * w_m**2 * ie.e1)
     a2.add("K2 xi2", cp.K2 * d_xi2 + xi2_max * cq.err("ctl.K2"))
     a2.add("rounding to Q22", 0.5 * L(22) + 6 * 0.5 * L(49))
     sig["alpha2"] = a2
@@ -415,13 +468,17 @@ def controller_budget(
         "c2", cp.rho2, fx1 + d_a2, float(np.max(np.abs(in2))), float(np.max(np.abs(np.diff(in2)))), mx["v2"], 22
     )
     sig["v2"] = Budget().add("compensator 2", d_v2)
-    d_xi3 = fx1 + d_v2
+    d_xi3 = fx1 + d_v2 + ie.z3
     xi3_max = float(np.max(np.abs(z[:, 2] - pair["alpha2f"][:, 0] - pair["v2"][:, 0])))
     num = Budget()
     num.add("K3 xi3", cp.K3 * d_xi3 + xi3_max * cq.err("ctl.K3"))
     num.add("model terms", mb.alpha_h.total * z2m + mb.beta_h.total * z3m + (mb.d_phy.total if use_dphy else 0.0))
+    if ie.z2 > 0.0 or ie.z3 > 0.0 or ie.z4 > 0.0:
+        a_max = float(np.max(np.abs(_alphas(rec))))
+        b_max = float(np.max(np.abs(_betas(rec))))
+        num.add("z2, z3, z4 of the inputs (alpha_h z2, beta_h z3, z4)", a_max * ie.z2 + b_max * ie.z3 + ie.z4)
     num.add("alpha2f' + v2'", fx2 + cp.rho2 * d_v2 + mx["v2"] * cq.err("ctl.c2.rho") + fx1 + d_a2)
-    num.add("xi2, l3 w^3 e1", d_xi2 + e1m * dG[2] + 0.5 * L(20))
+    num.add("xi2, l3 w^3 e1", d_xi2 + e1m * dG[2] + 0.5 * L(20) + ps.observer.l[2] * w_m**3 * ie.e1)
     num.add("roundings to Q36", 10 * 0.5 * L(36))
     d_num = num.total
     g_min = float(np.min(np.minimum(*_gammas(rec, cq)))) * 1e-9  # (m/s^3)/nA
@@ -432,7 +489,23 @@ def controller_budget(
     u.add("rounding to 1 nA", 0.5e-9)
     sig["u"] = u
     sig["xi1"] = Budget().add("x_L - x_d of identical inputs: exact", 0.0)
+    if ie.xi1 > 0.0:
+        sig["xi1"].add("y - x_d of the inputs", ie.xi1)
     return ControllerBudget(sig)
+
+
+def _alphas(rec: Recording) -> np.ndarray:
+    from sil_support import nominal_model
+
+    mm = nominal_model()
+    return np.array([mm.terms(rec.x_q31(k) / 2.0**31, float(rec.p_p[k]), float(rec.p_r[k])).alpha_h for k in range(rec.n)])
+
+
+def _betas(rec: Recording) -> np.ndarray:
+    from sil_support import nominal_model
+
+    mm = nominal_model()
+    return np.array([mm.terms(rec.x_q31(k) / 2.0**31, float(rec.p_p[k]), float(rec.p_r[k])).beta_h for k in range(rec.n)])
 
 
 def _gammas(rec: Recording, cq: ConfigQuant) -> tuple[np.ndarray, np.ndarray]:
@@ -445,3 +518,300 @@ def _gammas(rec: Recording, cq: ConfigQuant) -> tuple[np.ndarray, np.ndarray]:
         t = mm.terms(rec.x_q31(k) / 2.0**31, float(rec.p_p[k]), float(rec.p_r[k]))
         gp[k], gn[k] = t.gamma_pos, t.gamma_neg
     return gp, gn
+
+
+# ---------------------------------------------------------------------------------------------
+# the whole delay-aware task (sil_delay.py): identical releases and applied commands
+# ---------------------------------------------------------------------------------------------
+PIECES_MAX = 3  # pieces of the applied command per interval in these recordings (one command a slot)
+
+
+def _rk4_maps(A: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
+    """R(hA) and S(hA) of one RK4 step of x' = A x + c: x+ = R x + h S c."""
+    M = h * A
+    eye = np.eye(A.shape[0])
+    S = eye + M @ (eye + M @ (eye + M / 4.0) / 3.0) / 2.0
+    return eye + M @ S, S
+
+
+def _fast_matrix(alpha: float, beta: float) -> np.ndarray:
+    return np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [0.0, alpha, beta]])
+
+
+def _fast_gains(alpha: float, beta: float, p: float) -> np.ndarray:
+    l1 = 3.0 * p + beta
+    l2 = 3.0 * p * p + alpha + beta * l1
+    return np.array([l1, l2, p**3 + beta * l2 + alpha * l1])
+
+
+def tv_l1(Ms: list[np.ndarray], inj: np.ndarray, post: list[np.ndarray] | None = None) -> np.ndarray:
+    """Bound of |e_k| for e_{k+1} = M_k e_k + d_k, |d_k| <= inj (componentwise), e_0 = 0, at every
+    k: sum_{j<k} |M_{k-1} ... M_{j+1} P_j| inj with P_j = I (or post[j]). The exact time-varying
+    l1 sum along the recorded coefficients (no frozen corners). Returns (len(Ms) + 1, dim)."""
+    dim = inj.shape[0]
+    out = np.zeros((len(Ms) + 1, dim))
+    stack = np.zeros((0, dim, dim))
+    for k, M in enumerate(Ms):
+        stack = np.einsum("ab,jbc->jac", M, stack) if len(stack) else stack
+        P = np.eye(dim) if post is None else post[k]
+        stack = np.concatenate([stack, P[None]], axis=0)
+        out[k + 1] = np.einsum("jab,b->a", np.abs(stack), inj)
+    return out
+
+
+@dataclass
+class TaskBudget:
+    z: list[Budget]  # PABESO's z1..z4
+    xf: list[Budget]  # the fast estimator's state at the slot
+    xi1: Budget  # at s_k + H
+    u: Budget
+    ctl: ControllerBudget
+
+
+def _as_recording(b: object, ps: ParamSet) -> tuple[Recording, dict[str, np.ndarray], np.ndarray]:
+    """The releases where the controller ran, as a Recording of the controller's own inputs
+    (z: PABESO's z1 with the controller's z2..z4), and its signals as a (MIL, MIL) pair."""
+    from sil_delay import BothRun
+    from sil_support import CTL_SIGNALS
+
+    assert isinstance(b, BothRun)
+    c = b.ctl
+    ran = ~np.isnan(c["u"])
+    x_nm, pp, pr = [], [], []
+    last = (0, 0.0, 0.0)
+    for inp in b.run.inputs:
+        if inp.meas is not None:
+            last = (round(inp.meas.x_L * 2.0**31 / 2.147483648), inp.meas.P_p, inp.meas.P_r)
+        x_nm.append(last[0])
+        pp.append(last[1])
+        pr.append(last[2])
+    idx = np.nonzero(ran)[0]
+    zc = np.stack([b.z[idx, 0, 0], c["z2"][idx], c["z3"][idx], c["z4"][idx]], axis=1)
+    rec = Recording(
+        scenario=b.run.name,
+        T=b.run.T,
+        x_nm=np.array(x_nm, dtype=np.int64)[idx],
+        p_p=np.array(pp)[idx].astype(np.int64),
+        p_r=np.array(pr)[idx].astype(np.int64),
+        x_d=np.round(c["x_d"][idx] * 2.0**31).astype(np.int64),
+        v_d=np.round(c["v_d"][idx] * 2.0**29).astype(np.int64),
+        a_d=np.zeros(len(idx), dtype=np.int64),
+        j_d=np.zeros(len(idx), dtype=np.int64),
+        z=np.round(zc * np.array([2.0**31, 2.0**29, 2.0**22, 2.0**20])).astype(np.int64),
+        w=np.round(c["w"][idx] * 2.0**23).astype(np.int64),
+        u_nA=b.u_nA[idx],
+        z0=b.run.z0,
+    )
+    pair = {k: np.stack([c[k][idx], c[k][idx]], axis=1) for k in CTL_SIGNALS}
+    return rec, pair, idx
+
+
+def task_budget(b: object, ps: ParamSet = DEFAULT) -> TaskBudget:
+    """Budgets of |SIL - MIL| of the whole task on identical releases (sil_delay.run_both).
+
+    1. PABESO: the per-step injection of the observer-alone budget (roundings, model terms,
+       gains; ``observer_injection``) plus the weighting of the applied command's pieces
+       (<= 0.5 LSB of Q38 each in T b), propagated along the recorded steps by the exact
+       time-varying l1 sum (``tv_l1``) of their error transitions: M (innovation held) after a
+       sample, R(TA) (none) after a bridged slot; the state remainders through M - I.
+    2. The fast estimator (same structure, 3 states, poles at -p): its roundings, the
+       quantization of its gains (l_i of the model terms, Q19/Q10/Q2) times the recorded
+       |eps|, the model terms and PABESO's z4 bound as jerk-channel inputs, propagated along
+       the recorded steps.
+    3. The prediction over H: the sub-steps' own maps applied to the estimator's bound (with
+       the held innovation's coupling), plus each sub-step's roundings; the reference's
+       Taylor extrapolation (roundings in Q40/Q45 and of h in Q36 times |v|, |a|).
+    4. The controller: ``controller_budget`` on the recorded controller inputs, with these
+       input errors (``InputErrors``) fed through the same chain (alpha1, the filters, alpha2,
+       eq. 27, the division by gamma_u).
+    """
+    from sil_delay import BothRun
+
+    assert isinstance(b, BothRun)
+    T, p = b.run.T, ps.ecu.fast_pole
+    n = len(b.run.inputs)
+    rec, pair, idx = _as_recording(b, ps)
+    cq = ConfigQuant(ps, "PABESO", "DBLF-CFBC")
+    mb = model_budget(rec, cq)
+    # ---- 1. PABESO
+    opair = {f"z{i + 1}": np.stack([b.z[:, i, 0]] * 2, axis=1) for i in range(4)}
+    opair["alpha_h"] = np.stack([b.alpha_h] * 2, axis=1)
+    opair["beta_h"] = np.stack([b.beta_h] * 2, axis=1)
+    opair["w"] = np.stack([b.w] * 2, axis=1)
+    opair["w_d"] = opair["w"]
+    ys = np.array([inp.meas.x_L if inp.meas is not None else np.nan for inp in b.run.inputs])
+    e1 = np.where(np.isnan(ys), 0.0, ys - b.z[:, 0, 0])
+    opair["e1"] = np.stack([e1, e1], axis=1)
+    oi = observer_injection(rec, opair, "PABESO", ps)
+    inj = sum(oi.parts.values()) + (oi.TS[:, 2] / T) * PIECES_MAX * 0.5 * L(38)
+    Ms, Ps = [], []
+    for k in range(1, n):
+        al, be, w = b.alpha_h[k - 1], b.beta_h[k - 1], b.w[k - 1]
+        if b.bridged[k - 1]:
+            M = rk4_transition(error_matrix(al, be, (0.0, 0.0, 0.0, 0.0)), T)
+        else:
+            M = sampled_error_transition(al, be, gains(ps.observer.l, w), T)
+        Ms.append(M)
+        Ps.append(M - np.eye(4))
+    zb_inj = tv_l1(Ms, np.asarray(inj))
+    zb_rem = tv_l1(Ms, oi.lsb, Ps) + oi.lsb
+    zb = [Budget() for _ in range(4)]
+    for i in range(4):
+        zb[i].add("roundings, model terms, gains, pieces (time-varying l1)", float(zb_inj[:, i].max()))
+        zb[i].add("state remainders", float(zb_rem[:, i].max()))
+    dz = np.array([zz.total for zz in zb])
+    # ---- 2. the fast estimator
+    xf = b.xf[:, :, 0]
+    v_m, a_m = float(np.max(np.abs(xf[:, 1]))), float(np.max(np.abs(xf[:, 2])))
+    dx_max = np.max(np.abs(np.diff(xf, axis=0)), axis=0)
+    # |eps| = |y - x_fast|: the recorded maximum over the samples
+    eps_max = float(np.nanmax(np.abs(ys[1:] - xf[1:, 0]))) if n > 1 else 0.0
+    al_m, be_m = float(np.max(np.abs(b.alpha_h))), float(np.max(np.abs(b.beta_h)))
+    l_m = np.max(np.abs([_fast_gains(a, c, p) for a, c in zip(b.alpha_h, b.beta_h, strict=True)]), axis=0)
+    da, db = mb.alpha_h.total, mb.beta_h.total
+    dl1 = db + 0.5 * L(19)
+    dl2 = da + be_m * dl1 + l_m[0] * db + 1.5 * L(10)
+    dl3 = be_m * dl2 + l_m[1] * db + al_m * dl1 + l_m[0] * da + 2.5 * L(2)
+    u_m = float(np.max(np.abs(b.u[:, 1])))
+    jerk = da * v_m + db * a_m + mb.gamma.total * u_m * 1e9 + mb.d_phy.total  # (m/s^3)
+    h_rel = cq.err("obs.h") / T
+
+    def f_inj(h: float, jerk_in: float) -> np.ndarray:
+        """One step of length h: roundings, gains, jerk inputs (before the step's map S)."""
+        e = (5.0 / 6.0) * np.array([h * 0.5 * L(29), h * 0.5 * L(22), h * al_m * 0.5 * L(29) + h * be_m * 0.5 * L(22)])
+        e += np.array([2 * 0.5 * L(47), 2 * 0.5 * L(45), (2 + 3 + PIECES_MAX) * 0.5 * L(38)])
+        e += 0.5 * np.array([L(31), L(29), L(22)])
+        e[2] += v_m * 0.5 * L(23) + a_m * 0.5 * L(34)
+        e += h * np.array([dl1, dl2, dl3]) * eps_max
+        e[2] += h * jerk_in
+        return e
+
+    Mf, inj_f = [], np.zeros(3)
+    for k in range(1, n):
+        al, be = b.alpha_h[k - 1], b.beta_h[k - 1]
+        A = _fast_matrix(al, be)
+        R, S = _rk4_maps(A, T)
+        Mf.append(R - T * S @ np.outer(_fast_gains(al, be, p), [1.0, 0.0, 0.0]) if not b.bridged[k - 1] else R)
+        inj_f = np.maximum(inj_f, np.abs(S) @ f_inj(T, jerk + dz[3]))
+    inj_f = inj_f + h_rel * dx_max
+    xb = tv_l1(Mf, inj_f)
+    xfb = [Budget().add("roundings, gains, model terms, z4 (time-varying l1)", float(xb[:, i].max())) for i in range(3)]
+    dxf = np.array([x.total for x in xfb])
+    # ---- 3. prediction and the reference's extrapolation
+    d_xp = np.zeros(3)
+    h_max = float(np.nanmax(b.ctl["h"])) if np.any(~np.isnan(b.ctl["h"])) else 0.0
+    for k in idx:
+        H = int(b.horizon[k, 0])
+        if H <= 0:
+            continue
+        al, be = b.alpha_h[k], b.beta_h[k]
+        A, lg = _fast_matrix(al, be), _fast_gains(al, be, p)
+        m = -(-H // 1000)
+        Phi, G, loc = np.eye(3), np.zeros(3), np.zeros(3)
+        for i in range(m):
+            t0, t1 = (i * H) // m, ((i + 1) * H) // m
+            h = (t1 - t0) * 1e-6
+            R, S = _rk4_maps(A, h)
+            held = t0 < 1000
+            Phi, G = R @ Phi, R @ G + (h * S @ lg if held else 0.0)
+            loc = np.abs(R) @ loc + np.abs(S) @ f_inj(h, jerk + dz[3]) + 0.5 * L(39) * dx_max / T
+        Phi_t = Phi - np.outer(G, [1.0, 0.0, 0.0])  # eps = y - x_fast: d eps = -d x_fast[0]
+        d_xp = np.maximum(d_xp, np.abs(Phi_t) @ dxf + loc)
+    v_e, a_e = float(np.nanmax(np.abs(b.ctl["v_d"]))), 0.0
+    a_e = max(a_e, float(np.max(np.abs([inp.ref.a for inp in b.run.inputs]))))
+    d_xd = 0.5 * L(31) + h_max * 0.5 * L(45) + 2 * h_max**2 * 0.5 * L(40) + v_e * 0.5 * L(36)
+    d_vd = 0.5 * L(29) + 2 * h_max * 0.5 * L(40) + a_e * 0.5 * L(36)
+    has_h = h_max > 0.0
+    ie = InputErrors(
+        xi1=max(d_xp[0] + d_xd if has_h else 0.0, dz[0]),
+        v_d=d_vd if has_h else 0.0,
+        z2=max(d_xp[1], dz[1]),
+        z3=max(d_xp[2], dz[2]),
+        z4=dz[3],
+        e1=dz[0],
+        k0_max=float(np.nanmax(b.ctl["k0"])),
+        h_max=h_max,
+    )
+    # the controller's own arithmetic on these inputs (identical inputs: as controller alone,
+    # with the restarted k0 and the horizon's decay factor), plus the input errors' effect
+    cb = controller_budget(rec, pair, "DBLF-CFBC", ps, InputErrors(k0_max=ie.k0_max, h_max=ie.h_max))
+    du_in = input_error_to_u(rec, pair, ie, ps)
+    u = Budget(dict(cb.signals["u"].parts))
+    u.add("input errors (prediction, z, e1, reference) through the controller, per release", float(du_in.max()))
+    xi1 = Budget().add("prediction and extrapolation (H > 0), z1 (bridged)", ie.xi1)
+    return TaskBudget(zb, xfb, xi1, u, cb)
+
+
+def _conv_abs_impulse(P: np.ndarray, drive: np.ndarray) -> np.ndarray:
+    """e_k = sum_{j<k} |P^(k-1-j)| drive_j for a sequence of drive vectors (n, d): the l1 bound of
+    an LTI recursion's response to a per-step injection, step by step (not only its maximum)."""
+    n, d = drive.shape
+    imp = np.zeros((n, d, d))
+    Pj = np.eye(d)
+    for j in range(n):
+        imp[j] = np.abs(Pj)
+        Pj = P @ Pj
+        if np.abs(Pj).max() < 1e-18:
+            break
+    out = np.zeros((n, d))
+    for k in range(1, n):
+        m = min(k, n)
+        out[k] = np.einsum("jab,jb->a", imp[:m], drive[k - 1 :: -1][:m])
+    return out
+
+
+def input_error_to_u(rec: Recording, pair: dict[str, np.ndarray], ie: InputErrors, ps: ParamSet = DEFAULT) -> np.ndarray:
+    """Per release, a bound of |du| caused by the controller's input errors ``ie`` alone, through
+    the controller's structure with the recorded signals at each release (rather than the
+    worst-case maxima of ``controller_budget``): xi1 -> alpha1 (K1 (2/pi) k^2 cos^2 theta and
+    xi1 k'/k) and Xi xi1 (slope Xi (1 + 4 theta tan theta)), z2 -> xi2, z3 -> xi3, e1 -> the
+    l_i w^i e1 terms, z4 -> eq. 27 and k; alpha1 and alpha2 errors through the command filters
+    and compensators by their exact l1 impulse responses, step by step; the division by the
+    release's smaller gamma_u (the sign of the numerator may differ: x 2)."""
+    cp, T = ps.controller, rec.T
+    n = rec.n
+    k = pair["k"][:, 0]
+    xi1 = pair["xi1"][:, 0]
+    th = np.minimum(np.pi / 2 * (xi1 / k) ** 2, cp.theta_max)
+    c2 = np.cos(th) ** 2
+    Xi = np.pi / 2 / (k**2 * c2)
+    w = rec.w / 2.0**23
+    l = ps.observer.l
+    kdot_max = cp.lambda_c * max(cp.k0, ie.k0_max) + cp.mu_c * l[3] * float(np.max(w)) ** 4 * float(
+        np.max(np.abs(rec.x_q31_all() - rec.z[:, 0] / 2.0**31))
+    )
+    K1p = 2 * cp.K1 / np.pi
+    # k's own error from the inputs: mu_c dz4 and the restart's 2 dxi1
+    dk = cp.mu_c * ie.z4 + (2 * ie.xi1 if ie.k0_max > cp.k0 else 0.0)
+    d_a1 = K1p * k**2 * (1 + 2 * th) * ie.xi1 + ie.v_d + kdot_max / k * ie.xi1 + np.abs(xi1) / k**2 * kdot_max * dk
+    d_a1 += K1p * 2 * k * np.abs(xi1) * dk  # d/dk of K1p k^2 xi1 cos^2 (the cos^2 part below)
+    d_xixi1 = Xi * (1 + 4 * th * np.tan(th)) * (ie.xi1 + np.abs(xi1) / k * 2 * dk)
+    f1 = CommandFilter(cp.zeta1, cp.wn1, T, cp.filter_disc)
+    f2 = CommandFilter(cp.zeta2, cp.wn2, T, cp.filter_disc)
+    c1 = Compensator(cp.rho1, T, cp.filter_disc)
+    c2c = Compensator(cp.rho2, T, cp.filter_disc)
+
+    def filt(f: CommandFilter, d: np.ndarray) -> np.ndarray:
+        G0, G1 = np.abs(np.array(f.g0)), np.abs(np.array(f.g1))
+        dprev = np.concatenate([[0.0], d[:-1]])
+        drive = np.outer(d, G0) + np.outer(d + dprev, G1)
+        return _conv_abs_impulse(np.array(f.phi).reshape(2, 2), drive)
+
+    def comp(c: Compensator, d: np.ndarray) -> np.ndarray:
+        dprev = np.concatenate([[0.0], d[:-1]])
+        drive = (c.b0 * d + abs(c.b1) * (d + dprev))[:, None]
+        return _conv_abs_impulse(np.array([[c.a]]), drive)[:, 0]
+
+    e1f = filt(f1, d_a1)
+    ev1 = comp(c1, e1f[:, 0] + d_a1)
+    d_xi2 = e1f[:, 0] + ev1 + ie.z2
+    d_a2 = e1f[:, 1] + cp.rho1 * ev1 + e1f[:, 0] + d_a1 + d_xixi1 + l[1] * w**2 * ie.e1 + cp.K2 * d_xi2
+    e2f = filt(f2, d_a2)
+    ev2 = comp(c2c, e2f[:, 0] + d_a2)
+    d_xi3 = e2f[:, 0] + ev2 + ie.z3
+    al, be = np.abs(_alphas(rec)), np.abs(_betas(rec))
+    d_num = cp.K3 * d_xi3 + al * ie.z2 + be * ie.z3 + ie.z4 + e2f[:, 1] + cp.rho2 * ev2 + e2f[:, 0] + d_a2
+    d_num += d_xi2 + l[2] * w**3 * ie.e1
+    cq = ConfigQuant(ps, "PABESO", "DBLF-CFBC")
+    gp, gn = _gammas(rec, cq)
+    return 2 * d_num / np.minimum(gp, gn)

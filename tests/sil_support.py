@@ -99,6 +99,10 @@ class Recording:
     def x_q31(self, k: int) -> int:
         return x_nm_to_q31(int(self.x_nm[k]))
 
+    def x_q31_all(self) -> np.ndarray:
+        """x_L at every tick, m (the firmware's Q31 values)."""
+        return np.array([self.x_q31(k) for k in range(self.n)]) / 2.0**31
+
 
 @cache
 def record(scenario: str, duration: float = 3.0, ps: ParamSet = DEFAULT) -> Recording:

@@ -103,3 +103,46 @@ def test_budgets_are_not_vacuous() -> None:
     for name in ("u", "alpha1", "alpha2", "alpha1f", "alpha2f"):
         mag = float(np.max(np.abs(cpair[name][:, 0])))
         assert cb.signals[name].total < 1e-3 * mag, name
+
+
+@pytest.mark.parametrize("L_us", [300, 2000, 4400])
+def test_delayed_task_back_to_back(L_us: int) -> None:
+    """The whole delay-aware task, SIL against MIL, on the same recorded releases (sil_delay.py):
+    echoed actuation delays of L + 100..400 us (horizons 0.4 .. 4.8 ms; d0 while no measured
+    command is in the history: at the start and late in the burst), bridged slots and a
+    burst that goes DEGRADED -> FAULT -> RUN (restart). Modes and horizons are integer logic on
+    identical inputs: identical. PABESO's z, the fast estimator's state, xi1 and u lie within
+    the budgets of sil_budget.task_budget (derivation in its docstring and firmware/README.md);
+    in FAULT both command exactly u_safe."""
+    import sil_delay as sd
+
+    sup.firmware()
+    b = sd.run_both(sd.record_delayed(L_us))
+    tb = bud.task_budget(b)
+    mode, hor = b.mode[:, 0], b.horizon[:, 0]
+    # the recording exercises what it must
+    assert {1, 2, 3} <= set(np.unique(mode).tolist())
+    assert any(mode[i - 1] == 3 and mode[i] == 1 for i in range(1, len(mode)))  # recovery
+    # the echoed delay, or d0 where no measured command is left in the ring (start, long burst)
+    measured = (L_us + 100 <= hor) & (hor <= L_us + 400)
+    assert np.all(measured | (hor == sup.DEFAULT.ecu.d0_us)) and measured.mean() > 0.9
+    # integer logic: identical
+    assert np.array_equal(b.mode[:, 0], b.mode[:, 1])
+    assert np.array_equal(b.horizon[:, 0], b.horizon[:, 1])
+    fault = mode == 3
+    assert np.all(b.u[fault] == sup.DEFAULT.ecu.u_safe)
+    ran = ~np.isnan(b.ctl["u"])
+    assert np.array_equal(ran, ~fault)
+    report: list[str] = [f"delay-aware task, {b.run.name} ({len(mode)} releases, horizons {hor.min()}..{hor.max()} us)"]
+    for i in range(4):
+        _check(f"z{i + 1}", b.z[:, i], tb.z[i], report)
+    for i, name in enumerate(("x_fast", "v_fast", "a_fast")):
+        _check(name, b.xf[:, i], tb.xf[i], report)
+    _check("xi1", b.xi1[ran], tb.xi1, report)
+    _check("u", b.u[ran], tb.u, report)
+    # not vacuous: far below the signals' own magnitudes
+    for i in range(4):
+        assert tb.z[i].total < 1e-3 * float(np.max(np.abs(b.z[:, i, 0])))
+    assert tb.xi1.total < 1e-3 * float(np.max(np.abs(b.xi1[ran, 0])))
+    assert tb.u.total < 0.02 * float(np.max(np.abs(b.u[ran, 0])))
+    print("\n  " + "\n  ".join(report))
