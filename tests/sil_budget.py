@@ -284,7 +284,11 @@ def observer_injection(
     Sabs = np.maximum.reduce([_jerk_injection(a, b, T) for a, b in itertools.product(al_rng, be_rng)]) / T
     v_jerk = Sabs[:, 2] * T * jerk  # model-term errors enter as a jerk-channel input
     v_gain = Sabs @ inj_gain  # S (T dg e1)
-    inj = {"roundings (stages, products, h)": eps, "model terms as a jerk input": v_jerk, "gains (T l_i w^i, w)": v_gain}
+    inj = {
+        "roundings (stages, products, h)": eps,
+        "model terms as a jerk input": v_jerk,
+        "gains (T l_i w^i, w)": v_gain,
+    }
     return ObserverInjection(inj, LSBz, wb, Sabs * T)
 
 
@@ -498,14 +502,18 @@ def _alphas(rec: Recording) -> np.ndarray:
     from sil_support import nominal_model
 
     mm = nominal_model()
-    return np.array([mm.terms(rec.x_q31(k) / 2.0**31, float(rec.p_p[k]), float(rec.p_r[k])).alpha_h for k in range(rec.n)])
+    return np.array(
+        [mm.terms(rec.x_q31(k) / 2.0**31, float(rec.p_p[k]), float(rec.p_r[k])).alpha_h for k in range(rec.n)]
+    )
 
 
 def _betas(rec: Recording) -> np.ndarray:
     from sil_support import nominal_model
 
     mm = nominal_model()
-    return np.array([mm.terms(rec.x_q31(k) / 2.0**31, float(rec.p_p[k]), float(rec.p_r[k])).beta_h for k in range(rec.n)])
+    return np.array(
+        [mm.terms(rec.x_q31(k) / 2.0**31, float(rec.p_p[k]), float(rec.p_r[k])).beta_h for k in range(rec.n)]
+    )
 
 
 def _gammas(rec: Recording, cq: ConfigQuant) -> tuple[np.ndarray, np.ndarray]:
@@ -760,7 +768,9 @@ def _conv_abs_impulse(P: np.ndarray, drive: np.ndarray) -> np.ndarray:
     return out
 
 
-def input_error_to_u(rec: Recording, pair: dict[str, np.ndarray], ie: InputErrors, ps: ParamSet = DEFAULT) -> np.ndarray:
+def input_error_to_u(
+    rec: Recording, pair: dict[str, np.ndarray], ie: InputErrors, ps: ParamSet = DEFAULT
+) -> np.ndarray:
     """Per release, a bound of |du| caused by the controller's input errors ``ie`` alone, through
     the controller's structure with the recorded signals at each release (rather than the
     worst-case maxima of ``controller_budget``): xi1 -> alpha1 (K1 (2/pi) k^2 cos^2 theta and
@@ -769,7 +779,6 @@ def input_error_to_u(rec: Recording, pair: dict[str, np.ndarray], ie: InputError
     and compensators by their exact l1 impulse responses, step by step; the division by the
     release's smaller gamma_u (the sign of the numerator may differ: x 2)."""
     cp, T = ps.controller, rec.T
-    n = rec.n
     k = pair["k"][:, 0]
     xi1 = pair["xi1"][:, 0]
     th = np.minimum(np.pi / 2 * (xi1 / k) ** 2, cp.theta_max)

@@ -127,7 +127,7 @@ def test_printed_set_runs_in_the_firmware_and_leaves_run_like_the_reference() ->
     leaves the stroke, the SIL's restarts happen to hold it)."""
     sup.firmware()
     sc = dataclasses.replace(BUILTIN["step"], duration=2.0)
-    sil, ms = _modes_of_run("sil", PRINTED, sc)
+    _, ms = _modes_of_run("sil", PRINTED, sc)
     mil, mm = _modes_of_run("mil", PRINTED, sc)
     first_s = next(i for i, m in enumerate(ms) if m != 1 and i > 0)
     first_m = next(i for i, m in enumerate(mm) if m != 1 and i > 0)

@@ -1,6 +1,6 @@
 """The firmware never wraps: extreme but valid inputs stay in range, an out-of-range sample is
-not used (the slot is bridged) and flagged, and the C unit test (firmware/tests/test_ecu.c: extremes, error bounds of the
-lean primitives, a random soak over the whole int32 input space) passes under
+not used (the slot is bridged) and flagged, and the C unit test (firmware/tests/test_ecu.c:
+extremes, error bounds of the lean primitives, a random soak over the whole int32 input space) passes under
 -fsanitize=undefined,address (``make -C firmware test``), so no operation overflows.
 
 The SIL checks below drive the ECU task (ecu.c) directly through cffi with raw integer inputs.

@@ -251,8 +251,6 @@ def _compensator(path: str, rho: float, T: float, disc: Any, _fx: Fx = _fx) -> d
     }
 
 
-
-
 def _timing(ps: ParamSet, lambda_c: float, _fx: Fx = _fx) -> dict[str, Any]:
     """aseha_timing_cfg_t: delay compensation, the fast estimator's pole, the mode machine."""
     e = ps.ecu
