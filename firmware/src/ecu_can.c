@@ -368,3 +368,13 @@ void ecu_can_set_sensor_counter(ecu_can_t *ecu, uint8_t counter)
         ecu->release_counter = (uint8_t)(counter & 0x0Fu);
     }
 }
+
+uint32_t ecu_can_cmd_age_us(uint8_t raw)
+{
+    uint32_t age_us = UINT32_MAX;
+    if (raw < ECU_CAN_CMD_AGE_UNKNOWN)
+    {
+        age_us = (uint32_t)raw * ECU_CAN_CMD_AGE_LSB_US;
+    }
+    return age_us;
+}

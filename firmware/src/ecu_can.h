@@ -186,6 +186,14 @@ typedef struct
 } ecu_can_t;
 
 /**
+ * @brief  The age a PlantSensors CmdAge raw value stands for.
+ * @param[in] raw  CmdAge, 128 us LSB (ecu_can_sensors_t.cmd_age_raw).
+ * @return the age in us (raw * 128), or UINT32_MAX for ECU_CAN_CMD_AGE_UNKNOWN (and above).
+ * Scaling and overflow behaviour: at most 14 * 128 = 1792 us; no overflow.
+ */
+uint32_t ecu_can_cmd_age_us(uint8_t raw);
+
+/**
  * @brief  Name the sample slot the next ValveCommand is computed for, when it is not the sample
  *         latched by the last ecu_can_note_release() (a bridged slot whose frame is missing).
  * @param[in,out] ecu      instance; NULL: no effect.

@@ -560,6 +560,9 @@ static void test_command_echo(void)
     CHECK_EQ(ecu_can_rx(&ecu, PS_ID, 8u, f, 2000u), ECU_CAN_CRC_ERROR);
     CHECK_EQ(ecu.mailbox.cmd_counter, 7);
     CHECK_EQ(ecu.mailbox.cmd_age_raw, 9);
+    CHECK_EQ(ecu_can_cmd_age_us(9u), 1152);
+    CHECK_EQ(ecu_can_cmd_age_us(0u), 0);
+    CHECK(ecu_can_cmd_age_us(ECU_CAN_CMD_AGE_UNKNOWN) == UINT32_MAX);
 }
 
 static void test_tx_valve_command(void)
