@@ -47,7 +47,16 @@ def cmd_size(a: argparse.Namespace) -> int:
     for line in proc.stdout.splitlines()[1:]:
         f = line.split()
         rows.append((Path(f[5]).name, int(f[0]), int(f[1]), int(f[2])))
-    task = ("aseha_config_default.o", "aseha_model.o", "pabeso.o", "dblf_cfbc.o", "ecu.o", "fixmath.o")
+    task = (
+        "aseha_config_default.o",
+        "aseha_model.o",
+        "pabeso.o",
+        "dblf_cfbc.o",
+        "ecu.o",
+        "ecu_timing.o",
+        "fast_est.o",
+        "fixmath.o",
+    )
 
     def total(names: Sequence[str] | None) -> tuple[int, int, int]:
         sel = [r for r in rows if names is None or r[0] in names]
@@ -71,7 +80,7 @@ def cmd_size(a: argparse.Namespace) -> int:
     for name, t, d, b in rows:
         print(f"  {name:<26} {t:>7} {d:>6} {b:>6}")
     for label, names in (
-        ("ECU task (model, observer, controller, ecu, fixmath, config)", task),
+        ("ECU task (model, observer, controller, timing, fast estimator, ecu, fixmath, config)", task),
         ("all objects", None),
     ):
         t, d, b = total(names)

@@ -22,11 +22,10 @@ import math
 from typing import Any
 
 from ecu_emulator.config import ParamSet
-from ecu_emulator.ecu.interface import Echo, EcuOutput, Reference, TaskInput
+from ecu_emulator.ecu.interface import EcuOutput, Reference, TaskInput
 from ecu_emulator.ecu.sil.ffi import Firmware, load_firmware
 from ecu_emulator.ecu.sil.fw_config import CONTROLLERS, LAWS, build_config
 from plant_sim.params import PlantParams
-from plant_sim.sensors import Measurement
 
 # Q formats of the ECU I/O (ecu.h)
 Q_X, Q_V, Q_A, Q_J = 31, 29, 22, 20
@@ -114,13 +113,11 @@ class SilEcu:
         self.out = ffi.new("ecu_out_t *")
         self._z0 = ffi.new("int32_t[4]")
         self.fw.lib.ecu_init(self.ecu, self.cfg)
-        self._last_k: int | None = None  # slot of the last step() (the transitional interface)
 
     def reset(self, z0: tuple[float, float, float, float]) -> None:
         for i in range(4):
             self._z0[i] = q(z0[i], Q_Z[i])
         self.fw.lib.ecu_reset(self.ecu, self._z0)
-        self._last_k = None
 
     def quantize_reference(self, ref: Reference) -> None:
         i = self.inp
@@ -153,16 +150,6 @@ class SilEcu:
             i.echo_age_us = 0 if e.age_us is None else max(0, min(e.age_us, U32 - 1))
         else:
             i.echo_valid = i.echo_src = i.echo_age_valid = i.echo_age_us = 0
-
-    def step(self, t: float, ref: Reference, meas: Measurement) -> EcuOutput:
-        """The earlier ideal-sampling interface (one sample per release at t, each command acting
-        from its own sample on), for callers not yet on ``task``: the release of slot round(t/T)
-        at t, with the echo of the previous slot's command in effect for one period (delay 0)."""
-        T_us = round(self.T * 1e6)
-        k = round(t / self.T)
-        echo = Echo(self._last_k, (k - self._last_k) * T_us) if self._last_k is not None else None
-        self._last_k = k
-        return self.task(TaskInput(k, ref, k * T_us, meas, echo))
 
     def task(self, inp: TaskInput) -> EcuOutput:
         self.quantize_inputs(inp)
