@@ -43,21 +43,22 @@ TARGET_DIR = FIRMWARE_DIR / "targets" / "cortex-m4"
 BUILD_DIR = FIRMWARE_DIR / "build" / "cortex-m4"
 QEMU = "qemu-system-arm"
 ARM_CC = "arm-none-eabi-gcc"
-MAGIC_IN, MAGIC_OUT, VERSION = b"PILV", b"PILO", 1
+MAGIC_IN, MAGIC_OUT, VERSION = b"PILV", b"PILO", 2
 
 # name -> (op code, argument words, result words); the same table as replay.c's OPS
 OPS: dict[str, tuple[int, int, int]] = {
     "ecu_init": (0x01, 0, 2),
     "ecu_reset": (0x02, 4, 1),
-    "ecu_step": (0x03, 8, 14),
+    "ecu_step": (0x03, 14, 15),
     "can_init": (0x10, 4, 1),
     "can_rx": (0x11, 5, 1),
     "can_note_release": (0x12, 1, 3),
-    "can_sensors": (0x13, 1, 10),
+    "can_sensors": (0x13, 1, 12),
     "can_pack_valve": (0x14, 2, 3),
     "can_pack_status1": (0x15, 3, 3),
     "can_pack_status2": (0x16, 2, 3),
     "can_counters": (0x17, 0, 8),
+    "can_set_sensor_counter": (0x18, 1, 1),
 }
 OP_NAMES = {code: name for name, (code, _, _) in OPS.items()}
 # application skeleton stimulus / output records (app/README in the target directory)
@@ -73,7 +74,39 @@ APP_OPS: dict[str, tuple[int, int]] = {  # name -> (op code, words)
     "app_timing": (0x52, 9),
 }
 FRAME_IDS = {"can_pack_valve": 0x100, "can_pack_status1": 0x300, "can_pack_status2": 0x301}
-DEFAULT_RUNS: tuple[tuple[str, str], ...] = (("step", "arrival"), ("force-step", "timer"))
+
+
+@dataclass(frozen=True)
+class Run:
+    """One recorded closed-loop run: scenario, task release and the bus conditions
+    (``BusOptions`` of ecu_emulator/bench/over_bus.py); ``duration`` overrides the scenario's."""
+
+    scenario: str
+    release: str = "arrival"
+    latency_ms: float = 0.0
+    loss: float = 0.0
+    sensor_dropout: tuple[float, float] | None = None
+    duration: float | None = None
+
+    @property
+    def label(self) -> str:
+        parts = [self.scenario, self.release]
+        if self.latency_ms or self.loss:
+            parts.append(f"latency {self.latency_ms:g} ms, loss {self.loss:g}")
+        if self.sensor_dropout is not None:
+            parts.append(f"sensor dropout {self.sensor_dropout[0]:g}-{self.sensor_dropout[1]:g} s")
+        return ", ".join(parts)
+
+
+RunLike = Run | tuple[str, str]
+DEFAULT_RUNS: tuple[Run, ...] = (
+    Run("step", "arrival"),
+    Run("force-step", "timer"),
+    # delayed and lossy bus: echoes of older commands, a 2 ms+ horizon, bridged slots
+    Run("step", "arrival", latency_ms=2.0, loss=0.05, duration=2.0),
+    # 200 ms without sensors: bridging, DEGRADED, FAULT (u_safe) and the return to RUN
+    Run("step", "arrival", sensor_dropout=(1.0, 1.2), duration=2.0),
+)
 M32 = 0xFFFFFFFF
 
 
@@ -92,6 +125,7 @@ class Segment:
     release: str
     records: list[Record] = field(default_factory=list)
     diverged: str | None = None
+    label: str = ""
 
     @property
     def steps(self) -> int:
@@ -143,10 +177,11 @@ class _RecordingLib:
         self._add("ecu_reset", [z0[i] for i in range(4)], [ecu.mode])
 
     def _hook_ecu_step(self, ecu: Any, i: Any, o: Any) -> None:
-        args = [i.x_L_nm, i.p_p_pa, i.p_r_pa, i.x_d, i.v_d, i.a_d, i.j_d, i.tick]
+        args = [i.x_L_nm, i.p_p_pa, i.p_r_pa, i.x_d, i.v_d, i.a_d, i.j_d, i.k, i.r_us, i.have_sample]
+        args += [i.echo_valid, i.echo_src, i.echo_age_valid, i.echo_age_us]
         self._lib.ecu_step(ecu, i, o)
         res = [o.u_nA, o.u_raw_nA, o.k, o.xi1, *[o.z[j] for j in range(4)]]
-        res += [o.w, o.w_d, o.P_L, o.gamma, o.mode, o.flags]
+        res += [o.w, o.w_d, o.P_L, o.gamma, o.mode, o.horizon_us, o.flags]
         self._add("ecu_step", args, res)
 
     # -- CAN layer -------------------------------------------------------------------------
@@ -162,7 +197,11 @@ class _RecordingLib:
         s = self._sens
         self._lib.ecu_can_sensors(ecu, now, s)
         res = [s.x_l_raw, s.p_p_raw, s.p_r_raw, s.rx_time_us, s.age_us, s.seq, s.counter, s.lost, s.valid, s.stale]
-        self._add("can_sensors", [now], res)
+        self._add("can_sensors", [now], [*res, s.cmd_counter, s.cmd_age_raw])
+
+    def _hook_ecu_can_set_sensor_counter(self, ecu: Any, counter: int) -> None:
+        self._lib.ecu_can_set_sensor_counter(ecu, counter)
+        self._add("can_set_sensor_counter", [counter], [ecu.release_counter])
 
     def _pack(self, name: str, fn: str, ecu: Any, args: list[int], out: Any) -> int:
         dlc = int(getattr(self._lib, fn)(ecu, *args, out))
@@ -232,21 +271,32 @@ def _recording(seg: Segment) -> Iterator[list[Any]]:
         yield layers
 
 
-def record(runs: Sequence[tuple[str, str]] = DEFAULT_RUNS, duration: float | None = None) -> Recording:
-    """Closed-loop SIL runs over the bus (scenario name, task release ``arrival`` | ``timer``)."""
+def as_run(r: RunLike) -> Run:
+    return r if isinstance(r, Run) else Run(r[0], r[1])
+
+
+def record(runs: Sequence[RunLike] = DEFAULT_RUNS, duration: float | None = None) -> Recording:
+    """Closed-loop SIL runs over the bus (``Run`` or (scenario name, release ``arrival`` |
+    ``timer``)); ``duration`` overrides every run's."""
     from ecu_emulator.bench.over_bus import BusOptions, run_over_bus
     from ecu_emulator.config import DEFAULT
     from ecu_emulator.options import RELEASES, choice
     from ecu_emulator.scenario import load_scenario
 
     segments: list[Segment] = []
-    for name, release in runs:
-        sc = load_scenario(name)
-        if duration is not None:
-            sc = dataclasses.replace(sc, duration=duration)
-        seg = Segment(name, release)
+    for run in map(as_run, runs):
+        sc = load_scenario(run.scenario)
+        dur = duration if duration is not None else run.duration
+        if dur is not None:
+            sc = dataclasses.replace(sc, duration=dur)
+        seg = Segment(run.scenario, run.release, label=run.label)
         with _recording(seg) as layers:
-            opts = BusOptions(release=choice("release", release, RELEASES))
+            opts = BusOptions(
+                release=choice("release", run.release, RELEASES),
+                latency_ms=run.latency_ms,
+                loss=run.loss,
+                sensor_dropout=run.sensor_dropout,
+            )
             res = run_over_bus(sc, DEFAULT, backend="sil", opts=opts)
         seg.diverged = res.diverged
         seg.records.append((OPS["can_counters"][0], (), tuple(_counters(layers[0].ecu))))
@@ -386,7 +436,7 @@ def _host(exe: Path, inp: Path, out: Path) -> int:
 
 
 def run_pil(
-    runs: Sequence[tuple[str, str]] = DEFAULT_RUNS, duration: float | None = None, work: Path | None = None
+    runs: Sequence[RunLike] = DEFAULT_RUNS, duration: float | None = None, work: Path | None = None
 ) -> dict[str, Any]:
     """Record, replay on the host and under QEMU, run the skeleton, compare; figures as a dict."""
     exes = build()

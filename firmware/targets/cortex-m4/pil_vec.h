@@ -15,7 +15,7 @@
 
 #define PIL_VEC_MAGIC_IN "PILV"
 #define PIL_VEC_MAGIC_OUT "PILO"
-#define PIL_VEC_VERSION 1U
+#define PIL_VEC_VERSION 2U
 #define PIL_VEC_MAX_WORDS 32U
 
 /* Operations (the table in replay.c gives their argument and result words). */
@@ -30,6 +30,7 @@
 #define PIL_OP_CAN_PACK_STATUS1 0x15U
 #define PIL_OP_CAN_PACK_STATUS2 0x16U
 #define PIL_OP_CAN_COUNTERS 0x17U
+#define PIL_OP_CAN_SET_SENSOR_COUNTER 0x18U
 
 /* Exit codes of the programs reading vector files (PIL_EXIT_IO = 2 is pil_io.h's). */
 #define PIL_EXIT_OK 0

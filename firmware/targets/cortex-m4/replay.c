@@ -61,7 +61,9 @@ static void op_ecu_reset(const uint32_t *in, uint32_t *out)
     out[0] = g_ecu.mode;
 }
 
-/* in: ecu_in_t (x_L_nm, p_p_pa, p_r_pa, x_d, v_d, a_d, j_d, tick) ; out: ecu_out_t (14 words) */
+/* in: ecu_in_t (x_L_nm, p_p_pa, p_r_pa, x_d, v_d, a_d, j_d, k, r_us, have_sample, echo_valid,
+ *     echo_src, echo_age_valid, echo_age_us: 14 words, field order) ;
+ * out: ecu_out_t (u_nA, u_raw_nA, k, xi1, z[4], w, w_d, P_L, gamma, mode, horizon_us, flags) */
 static void op_ecu_step(const uint32_t *in, uint32_t *out)
 {
     ecu_in_t x;
@@ -74,7 +76,13 @@ static void op_ecu_step(const uint32_t *in, uint32_t *out)
     x.v_d = s32(in[4]);
     x.a_d = s32(in[5]);
     x.j_d = s32(in[6]);
-    x.tick = in[7];
+    x.k = in[7];
+    x.r_us = in[8];
+    x.have_sample = in[9];
+    x.echo_valid = in[10];
+    x.echo_src = in[11];
+    x.echo_age_valid = in[12];
+    x.echo_age_us = in[13];
     ecu_step(&g_ecu, &x, &y);
     out[0] = u32(y.u_nA);
     out[1] = u32(y.u_raw_nA);
@@ -88,7 +96,8 @@ static void op_ecu_step(const uint32_t *in, uint32_t *out)
     out[10] = u32(y.P_L);
     out[11] = u32(y.gamma);
     out[12] = y.mode;
-    out[13] = y.flags;
+    out[13] = y.horizon_us;
+    out[14] = y.flags;
 }
 
 /* in: stale_timeout_us, x_l_abs_max_raw, p_min_raw, p_max_raw ; out: return value */
@@ -120,7 +129,7 @@ static void op_can_note_release(const uint32_t *in, uint32_t *out)
     out[2] = g_can.stale_latched;
 }
 
-/* in: now_us ; out: ecu_can_sensors_t (10 words, in field order) */
+/* in: now_us ; out: ecu_can_sensors_t (12 words, in field order) */
 static void op_can_sensors(const uint32_t *in, uint32_t *out)
 {
     ecu_can_sensors_t s;
@@ -135,6 +144,15 @@ static void op_can_sensors(const uint32_t *in, uint32_t *out)
     out[7] = s.lost;
     out[8] = s.valid;
     out[9] = s.stale;
+    out[10] = s.cmd_counter;
+    out[11] = s.cmd_age_raw;
+}
+
+/* in: counter ; out: release_counter */
+static void op_can_set_sensor_counter(const uint32_t *in, uint32_t *out)
+{
+    ecu_can_set_sensor_counter(&g_can, (uint8_t)(in[0] & 0xFFU));
+    out[0] = g_can.release_counter;
 }
 
 /* in: u_nA, mode ; out: dlc, data[0..3], data[4..7] */
@@ -187,15 +205,16 @@ typedef struct {
 static const pil_op_t OPS[] = {
     {PIL_OP_ECU_INIT, 0U, 2U, op_ecu_init},
     {PIL_OP_ECU_RESET, 4U, 1U, op_ecu_reset},
-    {PIL_OP_ECU_STEP, 8U, 14U, op_ecu_step},
+    {PIL_OP_ECU_STEP, 14U, 15U, op_ecu_step},
     {PIL_OP_CAN_INIT, 4U, 1U, op_can_init},
     {PIL_OP_CAN_RX, 5U, 1U, op_can_rx},
     {PIL_OP_CAN_NOTE_RELEASE, 1U, 3U, op_can_note_release},
-    {PIL_OP_CAN_SENSORS, 1U, 10U, op_can_sensors},
+    {PIL_OP_CAN_SENSORS, 1U, 12U, op_can_sensors},
     {PIL_OP_CAN_PACK_VALVE, 2U, 3U, op_can_pack_valve},
     {PIL_OP_CAN_PACK_STATUS1, 3U, 3U, op_can_pack_status1},
     {PIL_OP_CAN_PACK_STATUS2, 2U, 3U, op_can_pack_status2},
     {PIL_OP_CAN_COUNTERS, 0U, 8U, op_can_counters},
+    {PIL_OP_CAN_SET_SENSOR_COUNTER, 1U, 1U, op_can_set_sensor_counter},
 };
 
 static const pil_op_t *find_op(uint8_t op)
