@@ -63,15 +63,16 @@ OPS: dict[str, tuple[int, int, int]] = {
 OP_NAMES = {code: name for name, (code, _, _) in OPS.items()}
 # application skeleton stimulus / output records (app/README in the target directory)
 APP_OPS: dict[str, tuple[int, int]] = {  # name -> (op code, words)
-    "app_start": (0x40, 2),  # phase_us, period_us
+    "app_start": (0x40, 5),  # release (0 arrival, 1 timer), period_us, bridge_us, phase_us, grid_phase_us
     "app_frame": (0x41, 5),  # id, dlc, data[0..3], data[4..7], t_us
-    "app_tick": (0x42, 1),  # t_us of the release
-    "app_ref": (0x43, 5),  # x_d, v_d, a_d, j_d, tick of the next step
+    "app_tick": (0x42, 1),  # t_us of a release the node made
+    "app_ref": (0x43, 5),  # x_d, v_d, a_d, j_d, slot k
     "app_end": (0x44, 0),
     "app_tx": (0x50, 4),  # output: id, len, data[0..3], data[4..7]
     "app_counters": (0x51, 8),  # output: ecu_can_counters_t
     # output: timed releases, task ticks lo/hi, max, rx irqs, rx ticks lo/hi, errors, stack bytes
     "app_timing": (0x52, 9),
+    "app_task": (0x53, 4),  # output: releases, bridged, late, mode changes
 }
 FRAME_IDS = {"can_pack_valve": 0x100, "can_pack_status1": 0x300, "can_pack_status2": 0x301}
 
@@ -130,6 +131,29 @@ class Segment:
     @property
     def steps(self) -> int:
         return sum(1 for op, _, _ in self.records if op == OPS["ecu_step"][0])
+
+    def coverage(self) -> dict[str, Any]:
+        """What the run exercised: steps per mode, bridged steps, echoes, largest horizon, and
+        the mode transitions (from, to) in order, consecutive repeats merged."""
+        steps = [(a, r) for op, a, r in self.records if op == OPS["ecu_step"][0]]
+        modes: dict[str, int] = {}
+        trans: list[tuple[int, int]] = []
+        prev = None
+        for _, r in steps:
+            modes[MODE_NAMES[r[12] & 3]] = modes.get(MODE_NAMES[r[12] & 3], 0) + 1
+            if prev is not None and r[12] != prev and (not trans or trans[-1] != (prev, r[12])):
+                trans.append((prev, r[12]))
+            prev = r[12]
+        return {
+            "modes": modes,
+            "bridged": sum(1 for a, _ in steps if a[9] == 0),
+            "echoes": sum(a[10] for a, _ in steps),
+            "max_horizon_us": max((r[13] for _, r in steps), default=0),
+            "transitions": sorted({f"{MODE_NAMES[a & 3]}->{MODE_NAMES[b & 3]}" for a, b in trans}),
+        }
+
+
+MODE_NAMES = ("INIT", "RUN", "DEGRADED", "FAULT")
 
 
 @dataclass
@@ -357,37 +381,52 @@ def _op_name(code: int) -> str:
 
 
 # -- the application skeleton's stimulus and expected transmissions ----------------------------
-def app_stimulus(seg: Segment, phase_us: int = 500, period_us: int = 1000) -> tuple[bytes, list[OutRecord]]:
-    """Frames, releases and references of a timer-released run for the skeleton, and the frames
-    (then the counters) the SIL node transmitted, in the app's output format."""
-    if seg.release != "timer":
-        raise PilError("the application skeleton runs timer-released recordings")
+@dataclass(frozen=True)
+class NodeTiming:
+    """The ECU node's time base of a run (ecu_node.py; BusOptions' defaults)."""
+
+    period_us: int = 1000
+    bridge_us: int = 1500
+    phase_us: int = 500
+    grid_phase_us: int = 0
+
+
+def app_stimulus(seg: Segment, timing: NodeTiming = NodeTiming()) -> tuple[bytes, list[OutRecord]]:
+    """The frames the ECU received (with their time stamps), the reference of every slot the task
+    ran for and the instant of every release of a recorded run, for the skeleton; and the frames
+    (then the CAN counters and the task counters) the SIL node transmitted, in the app's output
+    format. The reference of a release is queued right after the previous release."""
     code = {name: c for name, (c, _) in APP_OPS.items()}
-    recs: list[tuple[int, Sequence[int]]] = [(code["app_start"], (phase_us, period_us))]
+    release = 1 if seg.release == "timer" else 0
+    start = (release, timing.period_us, timing.bridge_us, timing.phase_us, timing.grid_phase_us)
+    recs: list[tuple[int, Sequence[int]]] = [(code["app_start"], start)]
     tx: list[OutRecord] = []
     by_code = {c: n for n, (c, _, _) in OPS.items()}
+    ref_pos, release_us = 1, 0
+    releases = bridged = changes = 0
+    mode = 0
     for op, args, res in seg.records:
         name = by_code[op]
         if name == "can_rx":
             recs.append((code["app_frame"], args))
         elif name == "can_note_release":
-            recs.append((code["app_tick"], args))
+            release_us = args[0]
         elif name == "ecu_step":
-            recs.append((code["app_ref"], (*args[3:7], args[7])))
+            recs.insert(ref_pos, (code["app_ref"], (*args[3:7], args[7])))
+            recs.append((code["app_tick"], (release_us,)))
+            ref_pos = len(recs)
+            releases += 1
+            bridged += 1 - args[9]
+            changes += int(res[12] != mode)
+            mode = res[12]
         elif name in FRAME_IDS:
             tx.append((code["app_tx"], (FRAME_IDS[name], res[0], res[1], res[2])))
         elif name == "can_counters":
             tx.append((code["app_counters"], res))
     recs.append((code["app_end"], ()))
-    # a reference must be queued before the release that uses it: move each app_ref before
-    # the app_tick it follows
-    fixed: list[tuple[int, Sequence[int]]] = []
-    for r in recs:
-        if r[0] == code["app_ref"] and fixed and fixed[-1][0] == code["app_tick"]:
-            fixed.insert(len(fixed) - 1, r)
-        else:
-            fixed.append(r)
-    data = MAGIC_IN + struct.pack("<I", VERSION) + b"".join(_rec_bytes(op, a) for op, a in fixed)
+    late = -1  # the node's late count is not in the recording: the task's is reported, not compared
+    tx.append((code["app_task"], (releases, bridged, late & M32, changes)))
+    data = MAGIC_IN + struct.pack("<I", VERSION) + b"".join(_rec_bytes(op, a) for op, a in recs)
     return data, tx
 
 
@@ -456,14 +495,14 @@ def run_pil(
         bad_hs, first_hs = compare(sil, host, "host replayer vs SIL (cffi)")
         bad_qh, first_qh = compare(host, parse_output(q_out.read_bytes()), "QEMU vs host replayer")
         identical = h_out.read_bytes() == q_out.read_bytes()
-        app = run_app(exes["app"], exes["host_replay"], rec, wdir)
+        app = run_app(exes["app"], rec, wdir)
     firsts = [f for f in (first_hs, first_qh, app["first_mismatch"]) if f is not None]
     return {
         "vectors": len(rec.records),
         "steps": rec.steps,
         "runs": [
-            {"scenario": s.scenario, "release": s.release, "records": len(s.records), "steps": s.steps}
-            | {"diverged": s.diverged}
+            {"run": s.label, "scenario": s.scenario, "release": s.release, "records": len(s.records)}
+            | {"steps": s.steps, "diverged": s.diverged, **s.coverage()}
             for s in rec.segments
         ],
         "mismatches": bad_hs + bad_qh + app["mismatches"],
@@ -475,71 +514,49 @@ def run_pil(
     }
 
 
-def with_ecu_mode(seg: Segment) -> tuple[list[Record], int]:
-    """The segment's calls with the mode argument of every pack call set to the mode the ECU
-    reported in the step before it (the skeleton sends the ECU's mode; the bench's ECU node sends
-    RUN whatever the mode); and the number of calls that changed."""
-    out: list[Record] = []
-    mode, changed = None, 0
-    for op, args, res in seg.records:
-        if op == OPS["ecu_step"][0]:
-            mode = res[12]
-        elif mode is not None and op in (OPS["can_pack_valve"][0], OPS["can_pack_status1"][0]):
-            i = 1 if op == OPS["can_pack_valve"][0] else 0
-            if args[i] != mode:
-                args = (*args[:i], mode, *args[i + 1 :])
-                changed += 1
-        out.append((op, args, res))
-    return out, changed
-
-
-def run_app(elf: Path, host_replay: Path, rec: Recording, wdir: Path) -> dict[str, Any]:
-    """The skeleton under QEMU on the first timer-released run; its frames against the SIL's.
-
-    Expected frames: the SIL's pack results, re-packed by the host replayer where the ECU's mode
-    differs from the RUN the node sent (``node_mode_overrides`` counts those calls)."""
-    timer = [s for s in rec.segments if s.release == "timer"]
-    if not timer:
-        return {"frames": 0, "mismatches": 0, "first_mismatch": None, "exit_code": None}
-    seg = timer[0]
-    records, overrides = with_ecu_mode(seg)
-    vec, ref_out = wdir / "app_expected.bin", wdir / "app_expected.out"
-    vec.write_bytes(vector_bytes(records))
-    if _host(host_replay, vec, ref_out) != 0:
-        raise PilError("host replayer failed on the skeleton's expected calls")
-    replayed = parse_output(ref_out.read_bytes())
-    fixed = [(op, a, r) for (op, a, _), (_, r) in zip(records, replayed, strict=True)]
-    seg_fixed = Segment(seg.scenario, seg.release, fixed)
-    inp, out = wdir / "app.bin", wdir / "app.out"
-    data, expected = app_stimulus(seg_fixed)
-    inp.write_bytes(data)
-    # -icount shift=3,sleep=off: the idle time to the next SysTick is skipped (deterministic)
-    rc = qemu(elf, inp, out, icount="shift=3,sleep=off")
-    got = parse_output(out.read_bytes()) if out.exists() and out.stat().st_size >= 8 else []
-    timing = [w for op, w in got if op == APP_OPS["app_timing"][0]]
-    got = [(op, w) for op, w in got if op != APP_OPS["app_timing"][0]]
-    bad, first = compare(expected, got, "application skeleton (QEMU) vs SIL node")
-    if rc != 0:
-        bad = max(bad, 1)
-        first = first or {"comparison": "application skeleton", "exit_code": rc}
-    res: dict[str, Any] = {
-        "scenario": seg.scenario,
-        "frames": sum(1 for op, _ in expected if op == APP_OPS["app_tx"][0]),
-        "node_mode_overrides": overrides,
-        "exit_code": rc,
-        "mismatches": bad,
-        "first_mismatch": first,
-    }
+def run_app(elf: Path, rec: Recording, wdir: Path) -> dict[str, Any]:
+    """The skeleton under QEMU on every recorded run; its transmitted frames and counters against
+    the SIL node's (the task's late count is reported, not compared: the node's is not recorded)."""
+    runs: list[dict[str, Any]] = []
+    frames = bad = 0
+    first: dict[str, Any] | None = None
+    timing: list[tuple[int, ...]] = []
+    for i, seg in enumerate(rec.segments):
+        inp, out = wdir / f"app{i}.bin", wdir / f"app{i}.out"
+        data, expected = app_stimulus(seg)
+        inp.write_bytes(data)
+        # -icount shift=3,sleep=off: the idle time to the next SysTick is skipped (deterministic)
+        rc = qemu(elf, inp, out, icount="shift=3,sleep=off")
+        got = parse_output(out.read_bytes()) if out.exists() and out.stat().st_size >= 8 else []
+        timing += [w for op, w in got if op == APP_OPS["app_timing"][0]]
+        task = next((w for op, w in got if op == APP_OPS["app_task"][0]), None)
+        got = [(op, w) for op, w in got if op != APP_OPS["app_timing"][0]]
+        if task is not None:  # the late count is the task's own (not in the recording)
+            got = [(op, (*w[:2], M32, w[3]) if op == APP_OPS["app_task"][0] else w) for op, w in got]
+        n_bad, f = compare(expected, got, f"application skeleton (QEMU) vs SIL node, {seg.label}")
+        if rc != 0:
+            n_bad = max(n_bad, 1)
+            f = f or {"comparison": f"application skeleton, {seg.label}", "exit_code": rc}
+        n_frames = sum(1 for op, _ in expected if op == APP_OPS["app_tx"][0])
+        runs.append(
+            {"run": seg.label, "frames": n_frames, "exit_code": rc, "mismatches": n_bad}
+            | ({"releases": task[0], "bridged": task[1], "late": task[2], "mode_changes": task[3]} if task else {})
+        )
+        frames += n_frames
+        bad += n_bad
+        first = first or f
+    res: dict[str, Any] = {"frames": frames, "mismatches": bad, "first_mismatch": first, "runs": runs}
+    res["exit_code"] = max((abs(r["exit_code"]) for r in runs), default=0)
     if timing:
-        w = timing[0]
+        w = [sum(t[j] for t in timing) for j in range(9)]
         res["timing_ticks"] = {
             "releases": w[0],
-            "task": w[1] | w[2] << 32,
-            "task_max": w[3],
+            "task": w[1] + (w[2] << 32),
+            "task_max": max(t[3] for t in timing),
             "rx_irqs": w[4],
-            "rx": w[5] | w[6] << 32,
+            "rx": w[5] + (w[6] << 32),
             "errors": w[7],
-            "stack_bytes": w[8],
+            "stack_bytes": max(t[8] for t in timing),
         }
     return res
 
@@ -566,7 +583,6 @@ def main(argv: list[str] | None = None) -> int:
         print(f"  host replayer vs SIL: {hs}, QEMU vs host: {qh}")
         app = res["app"]
         print(f"  application skeleton: {app['frames']} frames, {app['mismatches']} mismatches")
-        print(f"  ({app.get('node_mode_overrides', 0)} frames where the bench's node sent RUN for another ECU mode)")
         if res["first_mismatch"]:
             print(f"  first mismatch: {json.dumps(res['first_mismatch'])}")
     return 0 if res["mismatches"] == 0 else 1

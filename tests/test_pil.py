@@ -1,9 +1,11 @@
 """PIL: the firmware on a Cortex-M4 under QEMU (mps2-an386) is bit-exact with the host build.
 
-Closed-loop SIL runs over the bus (step released on arrival, force-step released by the timer;
-6 s each, >= 10^4 ECU steps) are recorded call by call; the same replayer C file runs them
-natively and under QEMU, and the integration skeleton runs the timer-released one. Under CI=true
-a missing arm-none-eabi-gcc or qemu-system-arm fails the test; elsewhere it skips.
+Closed-loop SIL runs over the bus are recorded call by call (``pil.DEFAULT_RUNS``: step released
+on arrival and force-step released by the timer, 6 s each; 2 s of step over a bus with 2 ms
+latency and 5 % sensor-frame loss; 2 s of step with a 200 ms sensor dropout): >= 10^4 ECU steps.
+The same replayer C file runs them natively and under QEMU, and the integration skeleton (the
+C twin of the bench's ECU node) runs every recorded run on its received frames. Under CI=true a
+missing arm-none-eabi-gcc or qemu-system-arm fails the test; elsewhere it skips.
 """
 
 from __future__ import annotations
@@ -37,6 +39,10 @@ def result(tools: None, tmp_path_factory: pytest.TempPathFactory) -> dict[str, A
     return pil.run_pil(work=tmp_path_factory.mktemp("pil"))
 
 
+def _run(result: dict[str, Any], pred: str) -> dict[str, Any]:
+    return next(r for r in result["runs"] if pred in r["run"])
+
+
 def test_pil_bit_exact_over_ten_thousand_steps(result: dict[str, Any]) -> None:
     assert all(r["diverged"] is None for r in result["runs"]), result["runs"]
     assert result["steps"] >= 10_000
@@ -47,15 +53,32 @@ def test_pil_bit_exact_over_ten_thousand_steps(result: dict[str, Any]) -> None:
     assert result["qemu_output_identical"]
 
 
+def test_recorded_runs_cover_delay_bridging_fault_and_recovery(result: dict[str, Any]) -> None:
+    lossy = _run(result, "latency 2 ms")
+    # a 2 ms bus latency: the echoed delay makes the horizon exceed the latency
+    assert lossy["max_horizon_us"] > 2000
+    assert lossy["bridged"] > 0 and lossy["echoes"] > 0
+    assert "RUN->DEGRADED" in lossy["transitions"] and "DEGRADED->RUN" in lossy["transitions"]
+    dropout = _run(result, "sensor dropout")
+    # 200 ms without samples: every slot in it bridged, FAULT (u_safe), then back to RUN
+    assert dropout["bridged"] >= 190
+    assert dropout["modes"].get("FAULT", 0) > 0
+    assert {"RUN->DEGRADED", "DEGRADED->FAULT", "FAULT->RUN"} <= set(dropout["transitions"])
+
+
 def test_skeleton_transmits_what_the_sil_node_did(result: dict[str, Any]) -> None:
     app = result["app"]
-    timer_steps = next(r["steps"] for r in result["runs"] if r["release"] == "timer")
     assert app["exit_code"] == 0
     assert app["mismatches"] == 0, app["first_mismatch"]
-    # one ValveCommand per computed release plus EcuStatus1/2 every 10th release
-    assert app["frames"] == timer_steps + 2 * ((timer_steps + 9) // 10)
-    assert app["timing_ticks"]["releases"] > 0.9 * timer_steps
-    assert app["timing_ticks"]["errors"] == 0
+    for run, rec in zip(app["runs"], result["runs"], strict=True):
+        steps = rec["steps"]
+        assert run["exit_code"] == 0 and run["mismatches"] == 0, run
+        # one ValveCommand per computed release plus EcuStatus1/2 every 10th release
+        assert run["frames"] == steps + 2 * ((steps + 9) // 10)
+        assert run["releases"] == steps and run["bridged"] == rec["bridged"]
+    timed = app["timing_ticks"]
+    assert timed["releases"] > 0.9 * result["steps"]
+    assert timed["errors"] == 0
 
 
 def test_comparison_detects_a_changed_input(tools: None, tmp_path: Path) -> None:
@@ -71,6 +94,17 @@ def test_comparison_detects_a_changed_input(tools: None, tmp_path: Path) -> None
     bad, first = pil.compare(pil.parse_output(pil.expected_bytes(records)), pil.parse_output(out.read_bytes()), "test")
     assert bad >= 1
     assert first is not None and first["record"] == k and first["op"] == "ecu_step"
+
+
+def test_skeleton_detects_a_changed_frame(tools: None, tmp_path: Path) -> None:
+    exes = pil.build()
+    rec = pil.record((pil.Run("step", "arrival", duration=0.3),))
+    seg = rec.segments[0]
+    i = next(i for i, (op, _, _) in enumerate(seg.records) if op == pil.OPS["can_rx"][0] and i > len(seg.records) // 2)
+    op, args, res = seg.records[i]
+    seg.records[i] = (op, (*args[:4], args[4] + 400), res)  # received 400 us later
+    app = pil.run_app(exes["app"], rec, tmp_path)
+    assert app["mismatches"] >= 1  # a different release time: another horizon, or a refused order
 
 
 @pytest.mark.parametrize("target", ["host", "qemu"])

@@ -82,7 +82,7 @@ $(M4_DIR)/pil_app.elf: $(APP_OBJS) $(RT_M4_OBJS) $(FW_M4_OBJS) mps2_an386.ld
 # firmware, linked with --gc-sections from its entry points (no startup, no I/O, no harness).
 $(M4_DIR)/task_only.elf: $(M4_DIR)/app/ecu_task.o $(FW_M4_OBJS)
 	$(ARM_CC) $(M4_ARCH) -nostartfiles --specs=nano.specs -Wl,--gc-sections -Wl,--entry=ecu_task_init \
-	    -Wl,-u,ecu_task_release -Wl,-u,ecu_task_can_rx -Wl,-u,ecu_task_init \
+	    -Wl,-u,ecu_task_rx -Wl,-u,ecu_task_timer -Wl,-u,ecu_task_deadline -Wl,-u,ecu_task_init \
 	    -Wl,-Map=$(@:.elf=.map) $(filter %.o,$^) $(M4_LIBS) -o $@
 
 size: m4 $(M4_DIR)/task_only.elf

@@ -13,16 +13,12 @@
  * calls is within one tick of the truth; a dither of 2..10 instructions before each bracket
  * (outside it) spreads the phase of the bracket over the five tick phases.
  *
- * Input: a PIL vector file (pil_vec.h).  Two ECU task instances replay its ECU ops:
- *   A  the public API: ecu_step() (and the CAN ops on one ecu_can_t), one bracket per call;
- *   B  the modules of ecu.c's ecu_run() called one by one in its order (aseha_model_base,
- *      pabeso_estimate, dblf_cfbc_step, pabeso_propagate), one bracket each, and
- *      aseha_model_gamma (called inside dblf_cfbc_step) timed again on copies of the model and
- *      terms taken just before dblf_cfbc_step, so that the controller can be reported without it.
- *   B's u must equal A's every step (counted in "b_mismatch").
+ * Input: a PIL vector file (pil_vec.h); its ECU ops run on one ECU task instance through the
+ * public API (ecu_step(), and the CAN ops on one ecu_can_t), one bracket per call.
  * Steps are split into "dz" (P_L inside PABESO's deadzone and w = w_min: no tanh, no new gains)
  * and "ad" (adapting: |P_L - P_nom| >= delta_P, the tanh branch, or w != w_min, w_opt still
- * moving: new gains).
+ * moving: new gains), and by the prediction's sub-steps n = ceil(H / T) ("h0" .. "h6", 6 = six
+ * or more; n = 0: no prediction, the controller acts on PABESO's estimate).
  * Output: text lines "name value" (sums of ticks and call counts).
  */
 #include <stdint.h>
@@ -48,19 +44,17 @@ enum {
     M_CAL2,
     M_STEP_DZ,
     M_STEP_AD,
-    M_MODEL_DZ,
-    M_MODEL_AD,
-    M_EST_DZ,
-    M_EST_AD,
-    M_CTL_DZ,
-    M_CTL_AD,
-    M_PROP_DZ,
-    M_PROP_AD,
-    M_GAMMA_DZ,
-    M_GAMMA_AD,
+    M_H0,
+    M_H1,
+    M_H2,
+    M_H3,
+    M_H4,
+    M_H5,
+    M_H6,
     M_RX,
     M_RELEASE,
     M_SENSORS,
+    M_SET_COUNTER,
     M_PACK_VALVE,
     M_PACK_STATUS1,
     M_PACK_STATUS2,
@@ -68,17 +62,15 @@ enum {
 };
 
 static const char *const NAMES[M_N] = {
-    "empty", "calib_1000", "calib_3000", "step_dz", "step_ad", "model_dz", "model_ad",
-    "estimate_dz", "estimate_ad", "controller_dz", "controller_ad", "propagate_dz",
-    "propagate_ad", "gamma_dz", "gamma_ad", "can_rx", "can_note_release", "can_sensors",
-    "can_pack_valve", "can_pack_status1", "can_pack_status2"};
+    "empty", "calib_1000", "calib_3000", "step_dz", "step_ad", "step_h0", "step_h1",
+    "step_h2", "step_h3", "step_h4", "step_h5", "step_h6", "can_rx", "can_note_release",
+    "can_sensors", "can_set_sensor_counter", "can_pack_valve", "can_pack_status1",
+    "can_pack_status2"};
 
 static uint64_t g_ticks[M_N];
 static uint32_t g_count[M_N];
-static uint32_t g_b_mismatch;
 
 static ecu_t g_a;
-static ecu_t g_b;
 static ecu_can_t g_can;
 
 /* Phase dither: 2..10 extra instructions before each bracket, cycling through the five
@@ -103,53 +95,13 @@ static int32_t s32(uint32_t w)
     return (w <= 0x7FFFFFFFU) ? (int32_t)w : (int32_t)(w - 0x80000000U) - 0x7FFFFFFF - 1;
 }
 
-static int32_t clamp(int32_t v, int32_t lo, int32_t hi)
-{
-    return (v < lo) ? lo : ((v > hi) ? hi : v);
-}
-
-/* Instance B: ecu.c's ecu_step() with a bracket around each module (ecu_run's order). */
-static void step_modules(const ecu_in_t *in, int adapting)
-{
-    ecu_t *e = &g_b;
-    const aseha_config_t *cfg = e->cfg;
-    const uint32_t off = (adapting != 0) ? 1U : 0U;
-    dblf_in_t ci;
-    aseha_model_t m_copy;
-    aseha_terms_t t_copy;
-    uint32_t t0;
-    const int32_t x_nm = clamp(in->x_L_nm, -cfg->x_max_nm, cfg->x_max_nm);
-    const int32_t p_p = clamp(in->p_p_pa, 0, cfg->p_max_pa);
-    const int32_t p_r = clamp(in->p_r_pa, 0, cfg->p_max_pa);
-    const int32_t x = ecu_x_nm_to_q31(x_nm);
-    T_START(t0);
-    aseha_model_base(&e->model, x, p_p, p_r, &e->terms);
-    T_STOP(t0, M_MODEL_DZ + off);
-    T_START(t0);
-    pabeso_estimate(&e->obs, x, p_p, p_r, &e->est);
-    T_STOP(t0, M_EST_DZ + off);
-    ci.tick = in->tick;
-    ci.x = x;
-    ci.x_d = in->x_d;
-    ci.v_d = in->v_d;
-    m_copy = e->model;
-    t_copy = e->terms;
-    T_START(t0);
-    dblf_cfbc_step(&e->ctl, &ci, &e->est, &e->model, &e->terms, &e->ctl_out);
-    T_STOP(t0, M_CTL_DZ + off);
-    T_START(t0);
-    pabeso_propagate(&e->obs, &e->terms, e->ctl_out.gamma, e->ctl_out.u_nA);
-    T_STOP(t0, M_PROP_DZ + off);
-    T_START(t0);
-    (void)aseha_model_gamma(&m_copy, &t_copy, (e->ctl_out.num >= 0) ? 1 : 0);
-    T_STOP(t0, M_GAMMA_DZ + off);
-}
-
 static void do_step(const uint32_t *w)
 {
     ecu_in_t in;
     ecu_out_t out;
     uint32_t t0;
+    uint32_t d;
+    uint32_t n;
     int adapting;
     int64_t dev;
     in.x_L_nm = s32(w[0]);
@@ -159,24 +111,26 @@ static void do_step(const uint32_t *w)
     in.v_d = s32(w[4]);
     in.a_d = s32(w[5]);
     in.j_d = s32(w[6]);
-    in.tick = w[7];
-    /* classify by instance A's state after the step (P_L of this tick) */
+    in.k = w[7];
+    in.r_us = w[8];
+    in.have_sample = w[9];
+    in.echo_valid = w[10];
+    in.echo_src = w[11];
+    in.echo_age_valid = w[12];
+    in.echo_age_us = w[13];
     T_START(t0);
     ecu_step(&g_a, &in, &out);
-    {
-        const uint32_t t1 = SYST_CVR;
-        dev = (int64_t)out.P_L - (int64_t)g_a.cfg->obs.P_nom;
-        dev = (dev < 0) ? -dev : dev;
-        adapting = ((dev >= (int64_t)g_a.cfg->obs.delta_P) || (out.w != g_a.cfg->obs.w_min)) ? 1 : 0;
-        g_ticks[M_STEP_DZ + (uint32_t)adapting] += (uint64_t)((t0 - t1) & SYST_MASK);
-        g_count[M_STEP_DZ + (uint32_t)adapting]++;
-    }
-    if (g_b.cfg_ok != 0U) {
-        step_modules(&in, adapting);
-        if (g_b.ctl_out.u_nA != out.u_nA) {
-            g_b_mismatch++;
-        }
-    }
+    d = (t0 - SYST_CVR) & SYST_MASK;
+    /* classify by the state after the step (P_L of this release) */
+    dev = (int64_t)out.P_L - (int64_t)g_a.cfg->obs.P_nom;
+    dev = (dev < 0) ? -dev : dev;
+    adapting = ((dev >= (int64_t)g_a.cfg->obs.delta_P) || (out.w != g_a.cfg->obs.w_min)) ? 1 : 0;
+    g_ticks[M_STEP_DZ + (uint32_t)adapting] += d;
+    g_count[M_STEP_DZ + (uint32_t)adapting]++;
+    n = (out.horizon_us + 999U) / 1000U;
+    n = (n > 6U) ? 6U : n;
+    g_ticks[M_H0 + n] += d;
+    g_count[M_H0 + n]++;
 }
 
 static void do_op(const pil_rec_t *r)
@@ -189,14 +143,12 @@ static void do_op(const pil_rec_t *r)
     switch (r->op) {
     case PIL_OP_ECU_INIT:
         ecu_init(&g_a, &aseha_config_default);
-        ecu_init(&g_b, &aseha_config_default);
         break;
     case PIL_OP_ECU_RESET:
         for (i = 0U; i < 4U; i++) {
             z0[i] = s32(r->w[i]);
         }
         ecu_reset(&g_a, z0);
-        ecu_reset(&g_b, z0);
         break;
     case PIL_OP_ECU_STEP:
         do_step(r->w);
@@ -221,6 +173,11 @@ static void do_op(const pil_rec_t *r)
         T_START(t0);
         ecu_can_sensors(&g_can, r->w[0], &s);
         T_STOP(t0, M_SENSORS);
+        break;
+    case PIL_OP_CAN_SET_SENSOR_COUNTER:
+        T_START(t0);
+        ecu_can_set_sensor_counter(&g_can, (uint8_t)(r->w[0] & 0xFFU));
+        T_STOP(t0, M_SET_COUNTER);
         break;
     case PIL_OP_CAN_PACK_VALVE:
         T_START(t0);
@@ -309,7 +266,6 @@ int pil_main(void)
         put_line(NAMES[i], "_ticks", g_ticks[i]);
         put_line(NAMES[i], "_calls", g_count[i]);
     }
-    put_line("b_mismatch", "", g_b_mismatch);
     put_line("sizeof_ecu_t", "", sizeof(ecu_t));
     put_line("sizeof_ecu_can_t", "", sizeof(ecu_can_t));
     return -rc;

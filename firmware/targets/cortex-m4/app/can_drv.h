@@ -7,8 +7,9 @@
  * mailboxes are full or the controller is bus-off) and calls
  *     ecu_task_can_rx(id, dlc, data, rx_time_us)
  * from its receive interrupt for every received frame, with the controller's receive time stamp
- * in microseconds (free-running uint32, see ecu_can.h).  It is plugged into the task through
- * ecu_task_io_t (ecu_task.h), so the task module links without any driver.
+ * in microseconds (free-running uint32, see ecu_can.h); the application's ecu_task_can_rx()
+ * passes it to ecu_task_rx().  The driver is plugged into the task through ecu_task_io_t
+ * (ecu_task.h), so the task module links without any driver.
  *
  * Under QEMU, can_drv_file.c implements it: received frames come from the stimulus file and
  * transmitted frames are written to the output file (the host compares them with the SIL).
@@ -30,6 +31,9 @@ int can_drv_inject(uint32_t id, uint8_t dlc, const uint8_t data[8], uint32_t t_u
 /* File-backed transmit side: write the queued frames to the output file (thread mode, after
  * a release); 0 or -1 on a write error. */
 int can_drv_flush_tx(void);
+
+/* The application's receive hook (app/main.c: hands the frame to ecu_task_rx()). */
+void ecu_task_can_rx(uint32_t id, uint8_t dlc, const uint8_t *data, uint32_t rx_time_us);
 
 /* The receive interrupt: drains the FIFO into ecu_task_can_rx(). */
 void can_drv_rx_isr(void);
