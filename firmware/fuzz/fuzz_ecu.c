@@ -13,22 +13,32 @@
  *                             3 like 1, but the DLC from [1]
  *                   bit 2     run a task release after the frame
  *                   bit 3     advance the time by 2^16 us more (staleness, wrap-around)
+ *                   bit 4     the release skips 3 x (DLC byte >> 4) slots (gaps, ECU_GAP_MAX)
  *     [1]     DLC (low nibble: 0..15)
  *     [2..3]  time delta to the previous frame, us
  *     [4..11] data
- *     [12..13] id bits / counter step
- * The task release does what the SIL node does: ecu_can_note_release, ecu_can_sensors, and with
- * a valid sample ecu_step with x_L nm = raw * 200, P Pa = raw * 400 (the first one resets the
- * observer to z0 = (x_L, v_d, a_d, 0)), then the ValveCommand and, every 10th, EcuStatus1/2.
+ *     [12..13] id bits / counter step; kinds 1 and 3: [13] is the command echo (CmdCounter low
+ *             nibble, CmdAge high nibble)
+ * The task release does what the bench's ECU node does: ecu_can_note_release, ecu_can_sensors;
+ * the slot k from a running counter (+1 per release, plus the gaps), r_us = the fuzzed time;
+ * have_sample when the mailbox holds a sample not used yet (its seq changed), then x_L nm =
+ * raw * 200, P Pa = raw * 6400 and the echo from the mailbox's CmdCounter / CmdAge (resolved to
+ * the slot < k with that counter; 15 with counter 0 = none; age 15 = unknown), else bridged; the
+ * first sample resets the observer to z0 = (x_L, v_d, a_d, 0); then the ValveCommand with the
+ * task's mode (SensorCounter = (k + 1) mod 16 set for bridged slots) and, every 10th,
+ * EcuStatus1/2.
  *
  * Invariants checked (abort() on violation, so that libFuzzer reports the input):
  *   rx status: other id -> UNKNOWN_ID, 0x110 with DLC != 8 -> WRONG_DLC, accepted -> the
- *              mailbox holds exactly that frame's values and time;
+ *              mailbox holds exactly that frame's values, echo and time;
  *   sensors:   a valid sample is within the configured plausibility limits; no sample ->
  *              stale, age UINT32_MAX;
  *   counters:  never decrease;
- *   task:      |u| <= u_max (the configured current limit), u = clamp(u_raw), mode RUN or
- *              DEGRADED, mode DEGRADED iff a range flag is set; every pack returns DLC 8.
+ *   task:      |u| <= u_max (the configured current limit), u = clamp(u_raw); u = u_safe in
+ *              FAULT and INIT; only the documented mode transitions (INIT->RUN, RUN<->DEGRADED,
+ *              DEGRADED->FAULT, FAULT->RUN); RUN only on a used sample, DEGRADED only bridged;
+ *              0 <= horizon_us <= h_max_us, 0 before the first sample; every pack returns
+ *              DLC 8; the ValveCommand carries the mode and the slot's SensorCounter.
  */
 #include <stddef.h>
 #include <stdint.h>
@@ -91,6 +101,8 @@ static void make_sensors(const uint8_t *r, uint8_t *counter, uint8_t out[8])
     m.x_l = (x20 >= 0x80000U) ? ((int32_t)x20 - 0x100000) : (int32_t)x20;
     m.p_p = (uint16_t)((uint32_t)r[7] | ((uint32_t)r[8] << 8));
     m.p_r = (uint16_t)((uint32_t)r[9] | ((uint32_t)r[10] << 8));
+    m.cmd_counter = (uint8_t)(r[13] & 0x0FU);
+    m.cmd_age = (uint8_t)(r[13] >> 4);
     (void)memset(out, 0, 8U);
     CHECK(aseha_plant_sensors_pack(out, &m, 8U) == 8);
     if ((r[12] & 0x80U) == 0U) {
@@ -104,34 +116,71 @@ typedef struct {
     ecu_can_t can;
     int32_t ref[4];
     uint32_t releases;
+    uint32_t k;        /* slot of the next release */
+    uint32_t seq_used; /* mailbox seq of the last sample used */
+    uint32_t mode;     /* mode of the last release */
     uint8_t started;
 } harness_t;
 
-static void release(harness_t *h, uint32_t now)
+/* The slot <= latest whose alive counter ((slot + 1) mod 16) is counter. */
+static uint32_t slot_of(uint32_t counter, uint32_t latest)
+{
+    return latest - ((latest - (counter - 1U)) & 0xFU);
+}
+
+static int transition_ok(uint32_t from, uint32_t to)
+{
+    return (from == to) || ((from == ECU_MODE_INIT) && (to == ECU_MODE_RUN)) ||
+           ((from == ECU_MODE_RUN) && (to == ECU_MODE_DEGRADED)) ||
+           ((from == ECU_MODE_DEGRADED) && (to == ECU_MODE_RUN)) ||
+           ((from == ECU_MODE_DEGRADED) && (to == ECU_MODE_FAULT)) ||
+           ((from == ECU_MODE_FAULT) && (to == ECU_MODE_RUN));
+}
+
+static void release(harness_t *h, uint32_t now, uint32_t skip)
 {
     const aseha_config_t *cfg = &aseha_config_default;
     ecu_can_sensors_t s;
     ecu_in_t in;
     ecu_out_t out;
     uint8_t f[8];
+    uint8_t sc;
     ecu_can_note_release(&h->can, now);
     ecu_can_sensors(&h->can, now, &s);
     if (s.valid == 0U) {
         CHECK(s.stale == 1U);
         CHECK(s.age_us == UINT32_MAX);
-        return;
+    } else {
+        CHECK((s.x_l_raw <= h->can.cfg.x_l_abs_max_raw) &&
+              (s.x_l_raw >= -h->can.cfg.x_l_abs_max_raw));
+        CHECK((s.p_p_raw >= h->can.cfg.p_min_raw) && (s.p_p_raw <= h->can.cfg.p_max_raw));
+        CHECK((s.p_r_raw >= h->can.cfg.p_min_raw) && (s.p_r_raw <= h->can.cfg.p_max_raw));
     }
-    CHECK((s.x_l_raw <= h->can.cfg.x_l_abs_max_raw) && (s.x_l_raw >= -h->can.cfg.x_l_abs_max_raw));
-    CHECK((s.p_p_raw >= h->can.cfg.p_min_raw) && (s.p_p_raw <= h->can.cfg.p_max_raw));
-    CHECK((s.p_r_raw >= h->can.cfg.p_min_raw) && (s.p_r_raw <= h->can.cfg.p_max_raw));
-    in.x_L_nm = s.x_l_raw * 200;
-    in.p_p_pa = (int32_t)s.p_p_raw * 400;
-    in.p_r_pa = (int32_t)s.p_r_raw * 400;
+    (void)memset(&in, 0, sizeof(in));
+    h->k += skip;
+    in.k = h->k;
+    in.r_us = now;
     in.x_d = h->ref[0];
     in.v_d = h->ref[1];
     in.a_d = h->ref[2];
     in.j_d = h->ref[3];
-    in.tick = h->releases;
+    if ((s.valid != 0U) && (s.seq != h->seq_used)) {
+        h->seq_used = s.seq;
+        in.have_sample = 1U;
+        in.x_L_nm = s.x_l_raw * 200;
+        in.p_p_pa = (int32_t)s.p_p_raw * 6400;
+        in.p_r_pa = (int32_t)s.p_r_raw * 6400;
+        if (!((s.cmd_age_raw >= 15U) && (s.cmd_counter == 0U)) && (h->releases > 0U)) {
+            in.echo_valid = 1U;
+            in.echo_src = slot_of(s.cmd_counter, h->k - 1U);
+            in.echo_age_valid = (s.cmd_age_raw < 15U) ? 1U : 0U;
+            in.echo_age_us = (in.echo_age_valid != 0U) ? ((uint32_t)s.cmd_age_raw * 128U) : 0U;
+        }
+    } else if (h->started == 0U) {
+        return; /* INIT: no sample yet, no release (as the node) */
+    } else {
+        /* bridged slot */
+    }
     if (h->started == 0U) {
         const int32_t z0[4] = {ecu_x_nm_to_q31(in.x_L_nm), in.v_d, in.a_d, 0};
         ecu_reset(&h->ecu, z0);
@@ -141,19 +190,41 @@ static void release(harness_t *h, uint32_t now)
     h->releases++;
     {
         const int32_t lim = FUZZ_U_LIMIT_NA;
-        const int32_t clamped = (out.u_raw_nA > lim) ? lim : ((out.u_raw_nA < -lim) ? -lim : out.u_raw_nA);
-        const uint32_t range = out.flags & (ASEHA_F_XL_RANGE | ASEHA_F_PP_RANGE | ASEHA_F_PR_RANGE);
+        const int32_t clamped =
+            (out.u_raw_nA > lim) ? lim : ((out.u_raw_nA < -lim) ? -lim : out.u_raw_nA);
+        const uint32_t bridged = out.flags & ASEHA_F_BRIDGED;
         CHECK((out.u_nA <= lim) && (out.u_nA >= -lim));
         CHECK(out.u_nA == clamped);
-        CHECK(((out.flags & ASEHA_F_GAMMA_ZERO) == 0U) || (out.u_nA == 0));
-        CHECK((out.mode == ECU_MODE_RUN) || (out.mode == ECU_MODE_DEGRADED));
-        CHECK((out.mode == ECU_MODE_DEGRADED) == (range != 0U));
+        CHECK(((out.flags & ASEHA_F_GAMMA_ZERO) == 0U) || (out.u_nA == 0) ||
+              (out.mode == ECU_MODE_FAULT));
+        CHECK(out.mode <= ECU_MODE_FAULT);
+        CHECK(transition_ok(h->mode, out.mode));
+        CHECK((out.mode != ECU_MODE_FAULT) || (out.u_nA == cfg->tim.u_safe_nA));
+        CHECK((out.mode != ECU_MODE_INIT) ||
+              ((out.u_nA == cfg->tim.u_safe_nA) && (out.horizon_us == 0U)));
+        CHECK((out.mode != ECU_MODE_RUN) || (bridged == 0U));
+        CHECK((out.mode != ECU_MODE_DEGRADED) || (bridged != 0U));
+        CHECK(out.horizon_us <= (uint32_t)cfg->tim.h_max_us);
+        CHECK((cfg->tim.delay_comp != 0U) || (out.horizon_us == 0U));
+        h->mode = out.mode;
     }
+    if (in.have_sample == 0U) {
+        ecu_can_set_sensor_counter(&h->can, (uint8_t)((h->k + 1U) & 0x0FU));
+    }
+    sc = h->can.release_counter;
     CHECK(ecu_can_pack_valve_command(&h->can, out.u_nA, (uint8_t)out.mode, f) == 8U);
+    {
+        struct aseha_valve_command_t v;
+        CHECK(aseha_valve_command_unpack(&v, f, 8U) == 0);
+        CHECK((v.mode == out.mode) && (v.u == out.u_nA) && (v.sensor_counter == sc));
+        CHECK((in.have_sample != 0U) || (sc == ((h->k + 1U) & 0x0FU)));
+    }
     if ((h->releases % 10U) == 1U) {
-        CHECK(ecu_can_pack_status1(&h->can, (uint8_t)out.mode, out.xi1 / 43, out.z[3] / 4194, f) == 8U);
+        CHECK(ecu_can_pack_status1(&h->can, (uint8_t)out.mode, out.xi1 / 43, out.z[3] / 4194, f) ==
+              8U);
         CHECK(ecu_can_pack_status2(&h->can, out.w >> 19, out.k / 429, f) == 8U);
     }
+    h->k++;
 }
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
@@ -208,12 +279,14 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
             CHECK((h.can.mailbox.p_p_raw == m.p_p) && (h.can.mailbox.p_r_raw == m.p_r));
             CHECK(h.can.mailbox.rx_time_us == now);
             CHECK(h.can.mailbox.valid == 1U);
+            CHECK((h.can.mailbox.cmd_counter == m.cmd_counter) &&
+                  (h.can.mailbox.cmd_age_raw == m.cmd_age));
         } else {
             CHECK(st != ECU_CAN_UNKNOWN_ID);
         }
         if ((r[0] & 0x4U) != 0U) {
             before = h.can.cnt;
-            release(&h, now);
+            release(&h, now, ((r[0] & 0x10U) != 0U) ? (3U * ((uint32_t)r[1] >> 4)) : 0U);
             check_counters(&before, &h.can.cnt);
         }
     }
