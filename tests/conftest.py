@@ -17,13 +17,14 @@ FIRMWARE_MAKEFILE = ROOT / "firmware" / "Makefile"
 
 
 def in_ci() -> bool:
-    return os.environ.get("CI", "").lower() == "true"
+    """CI=true, or inside the SocketCAN VM of make test-vcan: every tool must be there."""
+    return os.environ.get("CI", "").lower() == "true" or os.environ.get("ASEHA_IN_VM") == "1"
 
 
 def missing(reason: str) -> NoReturn:
-    """Skip on a developer machine; fail under CI=true, where the tool must be installed."""
+    """Skip on a developer machine; fail under CI=true (or in the VM), where the tool must be installed."""
     if in_ci():
-        pytest.fail(f"{reason} (CI=true: the tool must be installed, see tools/install_ci_deps.sh)")
+        pytest.fail(f"{reason} (CI=true or in the VM: it must be there, see tools/install_ci_deps.sh)")
     pytest.skip(reason)
 
 

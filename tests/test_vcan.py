@@ -24,7 +24,6 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import json
-import os
 import shutil
 import signal
 import subprocess
@@ -33,11 +32,12 @@ import time
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, NoReturn
+from typing import Any
 
 import can
 import cantools
 import pytest
+from conftest import missing, require_tool
 
 ROOT = Path(__file__).resolve().parents[1]
 DBC = ROOT / "dbc" / "aseha.dbc"
@@ -57,32 +57,19 @@ Frame = tuple[int, bytes]  # (arbitration id, data): what is compared between re
 # --------------------------------------------------------------------------------------------
 # Tool policy: skip on a developer machine, fail under CI=true or inside the VM
 # --------------------------------------------------------------------------------------------
-def _must_have() -> bool:
-    return os.environ.get("CI", "").lower() == "true" or os.environ.get("ASEHA_IN_VM") == "1"
-
-
-def _missing(reason: str) -> NoReturn:
-    if _must_have():
-        pytest.fail(f"{reason} (CI=true or in the VM: it must be there; see tools/install_ci_deps.sh)")
-    pytest.skip(reason)
-
-
 def _tool(name: str) -> str:
-    path = shutil.which(name)
-    if path is None:
-        _missing(f"`{name}` not on PATH (Debian: apt-get install can-utils)")
-    return path
+    return require_tool(name)
 
 
 @pytest.fixture(scope="module", autouse=True)
 def _vcan0() -> None:
     if not Path(f"/sys/class/net/{IFACE}").exists():
-        _missing(
+        missing(
             f"no {IFACE} here: run `make test-vcan` (boots a VM with SocketCAN when this kernel has no CAN) "
             f"or create it with `sudo tools/vcan-up.sh`"
         )
     if not int(Path(f"/sys/class/net/{IFACE}/flags").read_text(), 16) & 0x1:  # IFF_UP
-        _missing(f"{IFACE} is down: sudo tools/vcan-up.sh")
+        missing(f"{IFACE} is down: sudo tools/vcan-up.sh")
 
 
 # --------------------------------------------------------------------------------------------

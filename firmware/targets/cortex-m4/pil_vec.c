@@ -48,6 +48,15 @@ int pil_vec_write_header(void)
     return put_header(PIL_VEC_MAGIC_OUT);
 }
 
+int pil_vec_begin(void)
+{
+    int rc = pil_vec_read_header();
+    if ((rc == 0) && (pil_vec_write_header() != 0)) {
+        rc = PIL_EXIT_IO;
+    }
+    return rc;
+}
+
 int pil_vec_next(pil_rec_t *r)
 {
     uint8_t h[4];

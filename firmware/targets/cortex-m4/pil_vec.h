@@ -49,6 +49,10 @@ typedef struct {
 int pil_vec_read_header(void);
 /* Write the 8-byte output header; 0 or -1. */
 int pil_vec_write_header(void);
+
+/** Both headers of a replaying program: check the input's, write the output's.
+ *  @return 0, the read error of pil_vec_read_header(), or PIL_EXIT_IO. */
+int pil_vec_begin(void);
 /* Next input record: 1 read, 0 end of file, or -PIL_EXIT_* on a malformed record. */
 int pil_vec_next(pil_rec_t *r);
 /* Append one output record of n words; 0 or -1. */

@@ -232,12 +232,9 @@ int pil_main(void)
 {
     static pil_rec_t rec;
     static uint32_t out[PIL_VEC_MAX_WORDS];
-    int rc = pil_vec_read_header();
+    int rc = pil_vec_begin();
     if (rc != 0) {
         return rc;
-    }
-    if (pil_vec_write_header() != 0) {
-        return PIL_EXIT_IO;
     }
     for (;;) {
         const pil_op_t *op;

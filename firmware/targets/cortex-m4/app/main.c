@@ -272,12 +272,9 @@ int pil_main(void)
     static pil_rec_t r;
     uint8_t d[8];
     uint32_t ticks = 0U;
-    int rc = pil_vec_read_header();
+    int rc = pil_vec_begin();
     if (rc != 0) {
         return rc;
-    }
-    if (pil_vec_write_header() != 0) {
-        return PIL_EXIT_IO;
     }
     for (;;) {
         rc = pil_vec_next(&r);
