@@ -100,3 +100,24 @@ def test_paper_writes_tables_figures_and_report(tmp_path: Path, capsys: pytest.C
     assert "Deviations from the printed values" in rep
     # the barrier claim holds in the default set and the report says so
     assert "Claim 3 (strict constraint satisfaction): HOLDS" in rep
+
+
+@pytest.mark.parametrize(
+    "name, content",
+    [
+        ("garbage.log", b"garbage\nnot a log\n"),
+        ("corrupt.log", b"(1.000000) vcan0 110#ZZZZ\n"),
+        ("notes.txt", b"hello"),
+        ("empty.log", b""),
+        ("truncated.blf", b"LOGG\x00\x01"),
+    ],
+)
+def test_replay_of_a_bad_file_is_one_line_and_exit_2(
+    tmp_path: Path, name: str, content: bytes, capsys: pytest.CaptureFixture[str]
+) -> None:
+    f = tmp_path / name
+    f.write_bytes(content)
+    assert main(["replay", str(f), "--backend", "mil"]) == 2
+    err = capsys.readouterr().err
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert len(lines) == 1 and lines[0].startswith("aseha: error: ") and name in lines[0], err

@@ -12,6 +12,7 @@ import can
 from ecu_emulator.bench.common import reference
 from ecu_emulator.bench.ecu_node import EcuNode
 from ecu_emulator.canbus import codec
+from ecu_emulator.canbus.buslog import read_log
 from ecu_emulator.canbus.medium import FrameHandler
 from ecu_emulator.canbus.vtime import PRIO_DELIVER, Scheduler, frame_duration_us
 from ecu_emulator.config import ParamSet
@@ -70,11 +71,7 @@ def replay(
     bitrate: int = codec.BITRATE,
 ) -> ReplayResult:
     tm = choice("timing", timing, TIMINGS)
-    if not log.is_file():
-        raise FileNotFoundError(f"no such log file: {log}")
-    msgs = [m for m in can.LogReader(str(log)) if not m.is_error_frame]
-    if not msgs:
-        raise ValueError(f"{log}: no CAN frames in the log")
+    msgs = read_log(log)
     t0 = msgs[0].timestamp
     base = 0.0 if abs(t0) < 1e3 else t0  # ASC/BLF readers may add an absolute start time
     sched = Scheduler()

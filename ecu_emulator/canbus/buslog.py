@@ -42,3 +42,22 @@ def open_writer(path: Path, fmt: str) -> can.Listener:
 
 def log_path(out: Path, fmt: str) -> Path:
     return out / f"bus.{fmt}"
+
+
+class LogReadError(ValueError):
+    """A file that is not a readable CAN log; the message names the file and the cause."""
+
+
+def read_log(path: Path) -> list[can.Message]:
+    """Every frame of a bus log (python-can's readers: .asc, .blf, .log, .csv, ...), error frames
+    left out. A missing file raises FileNotFoundError; an unknown format, a corrupt or truncated
+    file, or one without a single CAN frame raises LogReadError with one line saying why."""
+    if not path.is_file():
+        raise FileNotFoundError(f"no such log file: {path}")
+    try:
+        msgs = [m for m in can.LogReader(str(path)) if not m.is_error_frame]
+    except Exception as exc:  # python-can's readers fail on a malformed file in many ways (value, struct, zlib, ...)
+        raise LogReadError(f"{path}: not a readable CAN log ({type(exc).__name__}: {exc})") from None
+    if not msgs:
+        raise LogReadError(f"{path}: no CAN frames in the log")
+    return msgs

@@ -7,6 +7,7 @@ import argparse
 import sys
 from collections.abc import Sequence
 
+from ecu_emulator.canbus.buslog import LogReadError
 from ecu_emulator.canbus.vtime import BusUnavailableError
 from ecu_emulator.cli import firmware, paper, replay, run
 from ecu_emulator.config import ConfigError
@@ -29,7 +30,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         rc: int = args.func(args)
-    except (ConfigError, ScenarioError, BusUnavailableError, FileNotFoundError, SilUnsupportedError) as exc:
+    except (
+        ConfigError,
+        ScenarioError,
+        BusUnavailableError,
+        FileNotFoundError,
+        SilUnsupportedError,
+        LogReadError,
+    ) as exc:
         print(f"aseha: error: {exc}", file=sys.stderr)
         return 2
     except FirmwareBuildError as exc:  # includes MissingToolError (names the tool)
