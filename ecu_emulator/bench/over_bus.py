@@ -211,6 +211,10 @@ def run_over_bus(
         "ecu_rx_faults": ec.faults(),
         "bus_load_pct": 100.0 * medium.stats.busy_us / (sim * 1e6),
         "bus_max_wait_us": medium.stats.max_wait_us,
+        "foreign_rx": {
+            node: {f"0x{fid:03X}": n for (nd, fid), n in sorted(medium.stats.foreign.items()) if nd == node}
+            for node in ("PLANT", "ECU")
+        },
         "log": str(lpath) if lpath else None,
         "tasks": {"releases": enode.tasks.releases, "bridged": enode.tasks.bridged, "late": enode.tasks.late},
         "modes": mode_summary(tr.mode, ps.ecu.T, enode.tasks.mode_changes),

@@ -72,6 +72,7 @@ class BusStats:
     frames: int = 0
     per_id: dict[int, int] = field(default_factory=dict)
     max_wait_us: int = 0  # longest time a frame waited in its controller for the bus (arbitration)
+    foreign: dict[tuple[str, int], int] = field(default_factory=dict)  # (node, id) -> foreign frames read
 
 
 class BusUnavailableError(RuntimeError):
@@ -194,21 +195,37 @@ class CanMedium:
         for node, port in self.ports.items():
             if node == f.sender:
                 continue
-            got = port.recv(timeout=self.recv_timeout_s)
-            if got is None:
-                continue
-            lat = self.latency_us.get((node, got.arbitration_id), 0)
-            handler = self.handlers[node]
-            pipe = self.faults.get(node)
-            if pipe is None:
-                self.sched.at(t_us + lat, functools.partial(_deliver, handler, got, sof_us), PRIO_DELIVER)
-                continue
-            for t_d, m in pipe.process(got, t_us + lat):
-                self.sched.at(t_d, functools.partial(_deliver, handler, m, sof_us), PRIO_DELIVER)
-            nxt = pipe.next_deadline_us()
-            if nxt is not None:
-                self.sched.at(max(nxt, t_us), functools.partial(self._poll, node=node, sof_us=sof_us), PRIO_DELIVER)
+            # On a bus shared with other programs (remote, socketcan) the port may hold foreign
+            # frames queued before this one: each is received as what it is, at this instant, and
+            # the port is read until this frame comes, so a foreign frame never shifts, delays or
+            # replaces the bench's own (a duplicate of it sent by someone else is a foreign frame).
+            while True:
+                got = port.recv(timeout=self.recv_timeout_s)
+                if got is None:
+                    break  # the interface lost it: nothing to deliver
+                own = got.arbitration_id == f.arbitration_id and bytes(got.data) == f.data
+                if not own:
+                    key = (node, got.arbitration_id)
+                    self.stats.foreign[key] = self.stats.foreign.get(key, 0) + 1
+                self._receive(node, got, t_us, sof_us if own else t_us)
+                if own:
+                    break
         self.sched.at(t_us, self._arbitrate, PRIO_ARB)
+
+    def _receive(self, node: str, got: can.Message, t_us: int, sof_us: int) -> None:
+        """A frame read by ``node``'s port at ``t_us``: through the stream's latency and the
+        node's fault pipeline (if any) to its handler."""
+        lat = self.latency_us.get((node, got.arbitration_id), 0)
+        handler = self.handlers[node]
+        pipe = self.faults.get(node)
+        if pipe is None:
+            self.sched.at(t_us + lat, functools.partial(_deliver, handler, got, sof_us), PRIO_DELIVER)
+            return
+        for t_d, m in pipe.process(got, t_us + lat):
+            self.sched.at(t_d, functools.partial(_deliver, handler, m, sof_us), PRIO_DELIVER)
+        nxt = pipe.next_deadline_us()
+        if nxt is not None:
+            self.sched.at(max(nxt, t_us), functools.partial(self._poll, node=node, sof_us=sof_us), PRIO_DELIVER)
 
     def _poll(self, t_us: int, node: str, sof_us: int) -> None:
         """Frames a fault pipeline held back (reordering) whose time has come."""
