@@ -34,3 +34,12 @@ def set_ecu(row: list[float], out: EcuOutput) -> None:
 def to_trace(rows: Sequence[Sequence[float]]) -> Trace:
     mat = np.asarray(rows, dtype=float).reshape(-1, len(Trace.COLUMNS))
     return Trace(**{c: mat[:, i].copy() for i, c in enumerate(Trace.COLUMNS)})
+
+
+def set_status(row: list[float], mode: int, k: float, z4: float, w: float) -> None:
+    """Fill in what the ECU last reported on the bus (EcuStatus1/2) at this row's instant: the
+    real-time bench's plant process sees the ECU only through its frames."""
+    row[_K] = k
+    row[_Z1 + 3] = z4
+    row[_W] = w
+    row[_MODE] = float(mode)

@@ -1,5 +1,5 @@
 """The ``aseha`` command line: the parser is assembled here from one module per subcommand
-(``run``, ``replay``, ``paper``, ``firmware``), each with its ``add_parser`` and its command."""
+(``run``, ``replay``, ``paper``, ``firmware``, ``plant``, ``ecu``), each with its ``add_parser`` and its command."""
 
 from __future__ import annotations
 
@@ -9,13 +9,13 @@ from collections.abc import Sequence
 
 from ecu_emulator.canbus.buslog import LogReadError
 from ecu_emulator.canbus.vtime import BusUnavailableError
-from ecu_emulator.cli import firmware, paper, replay, run
+from ecu_emulator.cli import ecu, firmware, paper, plant, replay, run
 from ecu_emulator.config import ConfigError
 from ecu_emulator.ecu.factory import SilUnsupportedError
 from ecu_emulator.ecu.sil.build import FirmwareBuildError
 from ecu_emulator.scenario import ScenarioError
 
-SUBCOMMANDS = (run, replay, paper, firmware)
+SUBCOMMANDS = (run, replay, paper, firmware, plant, ecu)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -64,6 +64,13 @@ def add_parser(sub: Any) -> None:
         "--sensor-dropout", default=None, metavar="T0:T1", help="no PlantSensors reaches the ECU in [T0, T1) s"
     )
     r.add_argument("--no-delay-comp", action="store_true", help="do not compensate the sampling-to-actuation delay")
+    r.add_argument(
+        "--realtime",
+        action="store_true",
+        help="plant and ECU as two processes paced by the wall clock (--bus socketcan or remote)",
+    )
+    r.add_argument("--ecu", default="py", choices=["py", "c"], help="--realtime: the Python ECU or the C virtual ECU")
+    r.add_argument("--period-us", type=int, default=None, help="--realtime: control period (default 1000)")
     r.set_defaults(func=cmd)
 
 
@@ -80,6 +87,12 @@ def _dropout(spec: str | None) -> tuple[float, float] | None:
 
 
 def cmd(a: argparse.Namespace) -> int:
+    if a.realtime:
+        from ecu_emulator.cli.run_realtime import cmd_realtime
+
+        return cmd_realtime(a)
+    if a.ecu != "py" or a.period_us is not None:
+        raise ScenarioError("--ecu and --period-us apply to --realtime runs")
     from ecu_emulator.bench.no_bus import run_closed_loop
     from ecu_emulator.report.outputs import summary, write_run
 

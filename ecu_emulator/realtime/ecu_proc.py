@@ -1,0 +1,115 @@
+"""``aseha ecu``: the Python virtual ECU (SIL firmware through cffi, or the MIL reference) as a
+process paced by the wall clock, on the same ``EcuNode`` as the virtual-time bench.
+
+Its summary: the CAN layer's and the task's counters, the latency from a sample frame's arrival
+(the kernel's receive stamp on SocketCAN) to the command computed from it, and deadline misses (a
+bridging deadline that started more than half a period late). Without an epoch it takes the whole
+second of the first PlantSensors frame it receives (the plant's default start), so it must be
+started before the plant.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import threading
+from typing import Any
+
+import can
+
+from ecu_emulator.bench.common import reference
+from ecu_emulator.bench.ecu_node import EcuNode
+from ecu_emulator.canbus import codec
+from ecu_emulator.canbus.vtime import open_bus
+from ecu_emulator.config import ParamSet
+from ecu_emulator.ecu.factory import make_can_layer, make_ecu
+from ecu_emulator.ecu.interface import EcuMode, EcuOutput
+from ecu_emulator.realtime.clock import WallScheduler, realtime_us
+from ecu_emulator.realtime.epoch import EpochSource, check_not_past
+from ecu_emulator.realtime.medium import WallMedium
+from ecu_emulator.realtime.stats import percentiles
+from ecu_emulator.scenario import Scenario
+
+_SENSORS = codec.message(codec.PLANT_SENSORS).frame_id
+TAIL_US = 5_000  # the ECU runs this long past the plant's last sample (less than its FAULT timeout)
+
+
+def _epoch_from_first_sample(bus: can.BusABC, stop: threading.Event | None) -> int:
+    """The whole second (CLOCK_REALTIME) of the first PlantSensors frame with alive counter 1."""
+    while stop is None or not stop.is_set():
+        msg = bus.recv(timeout=0.1)
+        if msg is None or msg.arbitration_id != _SENSORS or len(msg.data) != 8 or (msg.data[1] & 0x0F) != 1:
+            continue
+        stamp = round(msg.timestamp * 1e6)
+        now = realtime_us()
+        rx = stamp if 0 <= now - stamp < 1_000_000 else now
+        return (rx // 1_000_000) * 1_000_000
+    raise KeyboardInterrupt
+
+
+def run_ecu(
+    sc: Scenario,
+    ps: ParamSet,
+    interface: str,
+    channel: str,
+    backend: str = "sil",
+    observer: str = "PABESO",
+    controller: str = "DBLF-CFBC",
+    epoch: EpochSource | None = None,
+    stop: threading.Event | None = None,
+) -> dict[str, Any]:
+    """Run the ECU node until ``sc.duration`` (plus a short tail) after the epoch, or ``stop``."""
+    T_us = round(ps.ecu.T * 1e6)
+    algo = make_ecu(backend, ps, observer, controller)
+    layer = make_can_layer(backend)
+    bus = open_bus(interface, channel)
+    latency: list[int] = []
+    try:
+        try:
+            ep = epoch() if epoch is not None else _epoch_from_first_sample(bus, stop)
+        except KeyboardInterrupt:
+            ep = realtime_us()
+        if epoch is not None:
+            check_not_past(ep, "the ECU")
+        sched = WallScheduler(ep)
+        medium = WallMedium(bus, sched)
+
+        def on_output(t_us: int, out: EcuOutput, sample_us: int) -> None:
+            if medium.current is not None and medium.current.arbitration_id == _SENSORS:
+                latency.append(realtime_us() - medium.current_rx_us)
+
+        node = EcuNode(
+            sched,
+            medium,
+            algo,
+            lambda t: reference(sc, t),
+            "arrival",
+            T_us,
+            0,
+            on_output=on_output,
+            can_layer=layer,
+        )
+        end = round(sc.duration * 1e6) + TAIL_US
+        with contextlib.suppress(KeyboardInterrupt):
+            sched.run_wall(end, medium.wait, stop)
+    finally:
+        bus.shutdown()
+    late = sched.lateness_us
+    tk = node.tasks
+    return {
+        "role": "ecu",
+        "impl": f"python-{backend}",
+        "epoch_us": ep,
+        "period_us": T_us,
+        "releases": tk.releases,
+        "bridged": tk.bridged,
+        "late": tk.late,
+        "rx_frames": node.rx_frames,
+        "tx_frames": node.tx_frames,
+        "tx_errors": medium.counters.tx_errors,
+        "counters": {f: getattr(node.counters, f) for f in node.counters.field_names()},
+        "mode_changes": len(tk.mode_changes),
+        "final_mode": EcuMode(node.mode).name,
+        "latency_us": percentiles(latency),
+        "lateness_us": percentiles(late),
+        "deadline_misses": sum(1 for x in late if 2 * x > T_us),
+    }

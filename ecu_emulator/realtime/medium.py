@@ -1,0 +1,62 @@
+"""One real python-can bus as the ``Medium`` of the nodes of one process.
+
+``transmit`` sends at once (the controller and the bus do the arbitration and the timing);
+``wait`` receives one frame and hands it to every attached node, with its receive time: the
+kernel's time stamp when the interface gives one on the same clock (SocketCAN), else the instant
+it was read. Nodes of the same process do not see each other's frames (the interfaces do not
+echo them), as on separate ECUs.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import can
+
+from ecu_emulator.canbus.medium import FrameHandler
+from ecu_emulator.realtime.clock import WallScheduler, realtime_us
+
+
+@dataclass(slots=True)
+class WallCounters:
+    tx: int = 0  # frames handed to the interface
+    tx_errors: int = 0  # sends the interface refused (buffer full, bus down)
+    rx: int = 0  # frames received
+
+
+class WallMedium:
+    def __init__(self, bus: can.BusABC, sched: WallScheduler) -> None:
+        self.bus, self.sched = bus, sched
+        self.handlers: list[FrameHandler] = []
+        self.counters = WallCounters()
+        self.current: can.Message | None = None  # the frame being handled, None between frames
+        self.current_rx_us = 0  # its receive time, CLOCK_REALTIME us since the Unix epoch
+
+    def attach(self, node: str, on_frame: FrameHandler) -> None:
+        self.handlers.append(on_frame)
+
+    def transmit(self, sender: str, arbitration_id: int, data: bytes) -> None:
+        msg = can.Message(arbitration_id=arbitration_id, data=data, is_extended_id=False)
+        try:
+            self.bus.send(msg, timeout=0.001)
+        except can.CanError:
+            self.counters.tx_errors += 1
+            return
+        self.counters.tx += 1
+
+    def wait(self, timeout_s: float) -> None:
+        msg = self.bus.recv(timeout=timeout_s)
+        if msg is None:
+            return
+        now = realtime_us()
+        stamp = round(msg.timestamp * 1e6)
+        rx_us = stamp if 0 <= now - stamp < 1_000_000 else now  # a kernel stamp on this clock, or now
+        self.counters.rx += 1
+        t = rx_us - self.sched.epoch_us
+        self.sched.now_us = t
+        self.current, self.current_rx_us = msg, rx_us
+        try:
+            for h in self.handlers:
+                h(t, msg, t)
+        finally:
+            self.current = None
