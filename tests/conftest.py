@@ -7,6 +7,11 @@ from __future__ import annotations
 import os
 import re
 import shutil
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
 from pathlib import Path
 from typing import NoReturn
 
@@ -53,3 +58,38 @@ def makefile_flags(variable: str, makefile: Path = FIRMWARE_MAKEFILE) -> list[st
 
 
 C_WARN = makefile_flags("WARN")  # -std=c99 -Wall -Wextra -Werror -pedantic -Wconversion ...
+
+
+@pytest.fixture(scope="session")
+def remote_channel() -> Iterator[str]:
+    """A python-can-remote server on 127.0.0.1 (a bus several processes share on a machine
+    without kernel CAN); its channel for ``can.Bus(interface="remote", channel=...)``."""
+    import can
+
+    try:
+        import can_remote  # noqa: F401
+    except ImportError:
+        missing("python-can-remote not installed (a test dependency: pip install -e '.[test]')")
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    srv = subprocess.Popen(
+        [sys.executable, "-m", "can_remote", "-H", "127.0.0.1", "-p", str(port), "-i", "virtual", "-c", "shared"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    try:
+        channel = f"127.0.0.1:{port}"
+        deadline = time.monotonic() + 20.0
+        while True:
+            try:
+                can.Bus(interface="remote", channel=channel).shutdown()
+                break
+            except Exception:
+                if time.monotonic() > deadline or srv.poll() is not None:
+                    pytest.fail("python-can-remote server did not start")
+                time.sleep(0.2)
+        yield channel
+    finally:
+        srv.terminate()
+        srv.wait(10)

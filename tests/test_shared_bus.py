@@ -8,15 +8,10 @@ from __future__ import annotations
 
 import dataclasses
 import random
-import socket
-import subprocess
-import sys
 import threading
 import time
-from collections.abc import Iterator
 
 import can
-import pytest
 
 from ecu_emulator.bench.over_bus import BusOptions, run_over_bus
 from ecu_emulator.canbus import codec
@@ -72,34 +67,6 @@ def test_foreign_frames_on_a_shared_virtual_channel_never_shift_the_bench_frames
     # each bench frame arrives at the end of its own transmission, whatever was queued before it
     for k, (t, sof, d) in enumerate(own):
         assert sof == 1000 * k and t == sof + frame_duration_us("exact", SENSORS, d, medium.bitrate)
-
-@pytest.fixture(scope="module")
-def remote_channel() -> Iterator[str]:
-    pytest.importorskip("can_remote", reason="python-can-remote is a test dependency: pip install -e '.[test]'")
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1]
-    srv = subprocess.Popen(
-        [sys.executable, "-m", "can_remote", "-H", "127.0.0.1", "-p", str(port), "-i", "virtual", "-c", "shared"],
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-    )
-    try:
-        channel = f"127.0.0.1:{port}"
-        deadline = time.monotonic() + 20.0
-        while True:
-            try:
-                can.Bus(interface="remote", channel=channel).shutdown()
-                break
-            except Exception:
-                if time.monotonic() > deadline or srv.poll() is not None:
-                    pytest.fail("python-can-remote server did not start")
-                time.sleep(0.2)
-        yield channel
-    finally:
-        srv.terminate()
-        srv.wait(10)
-
 
 def test_random_traffic_from_another_remote_client_costs_only_counters(remote_channel: str) -> None:
     sc = dataclasses.replace(load_scenario("step"), duration=1.5)

@@ -52,6 +52,8 @@ def read_log(path: Path) -> list[can.Message]:
     """Every frame of a bus log (python-can's readers: .asc, .blf, .log, .csv, ...), error frames
     left out. A missing file raises FileNotFoundError; an unknown format, a corrupt or truncated
     file, or one without a single CAN frame raises LogReadError with one line saying why."""
+    if path.is_dir():
+        raise LogReadError(f"{path}: a directory, not a bus log file")
     if not path.is_file():
         raise FileNotFoundError(f"no such log file: {path}")
     try:

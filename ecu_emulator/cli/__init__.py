@@ -6,10 +6,12 @@ from __future__ import annotations
 import argparse
 import sys
 from collections.abc import Sequence
+from typing import NoReturn
 
 from ecu_emulator.canbus.buslog import LogReadError
 from ecu_emulator.canbus.vtime import BusUnavailableError
 from ecu_emulator.cli import ecu, firmware, paper, plant, replay, run
+from ecu_emulator.cli.args import OutputDirError
 from ecu_emulator.config import ConfigError
 from ecu_emulator.ecu.factory import SilUnsupportedError
 from ecu_emulator.ecu.sil.build import FirmwareBuildError
@@ -18,8 +20,15 @@ from ecu_emulator.scenario import ScenarioError
 SUBCOMMANDS = (run, replay, paper, firmware, plant, ecu)
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """A bad option is one line naming it (and where the help is), exit code 2: no usage dump."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="aseha", description="Virtual suspension ECU bench (ASEHA, PABESO + DBLF-CFBC)")
+    p = OneLineParser(prog="aseha", description="Virtual suspension ECU bench (ASEHA, PABESO + DBLF-CFBC)")
     sub = p.add_subparsers(dest="cmd", required=True)
     for module in SUBCOMMANDS:
         module.add_parser(sub)
@@ -37,6 +46,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         FileNotFoundError,
         SilUnsupportedError,
         LogReadError,
+        OutputDirError,
     ) as exc:
         print(f"aseha: error: {exc}", file=sys.stderr)
         return 2

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
 from ecu_emulator.ecu.factory import resolve_backend
 from ecu_emulator.ecu.mil.controllers import CONTROLLERS
@@ -27,3 +28,20 @@ def backend_of(a: argparse.Namespace) -> Backend:
     if note is not None:
         print(f"aseha: note: {note}", file=sys.stderr)
     return backend
+
+
+class OutputDirError(ValueError):
+    """An output directory that cannot be created or written."""
+
+
+def out_dir(spec: str, option: str = "--out") -> Path:
+    """The output directory ``spec``, created now (before any run), or OutputDirError naming it."""
+    p = Path(spec)
+    try:
+        p.mkdir(parents=True, exist_ok=True)
+        probe = p / ".aseha-write-test"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as exc:
+        raise OutputDirError(f"{option} {spec}: cannot write there ({exc.strerror or exc})") from None
+    return p

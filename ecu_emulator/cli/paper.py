@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 from typing import Any
 
+from ecu_emulator.cli.args import out_dir
 from ecu_emulator.config import load_params
 
 
@@ -20,7 +20,7 @@ def add_parser(sub: Any) -> None:
 def cmd(a: argparse.Namespace) -> int:
     from ecu_emulator.report.paper import reproduce
 
-    out = Path(a.out)
+    out = out_dir(a.out)
     res = reproduce(load_params(a.params), out, progress=not a.quiet)
     print(f"wrote {out}/tables.json, {out}/report.md and {len(res['figures'])} figures")
     for line in res["verdicts"]:

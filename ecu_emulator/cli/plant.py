@@ -6,6 +6,7 @@ import argparse
 import json
 from typing import Any
 
+from ecu_emulator.cli.args import out_dir
 from ecu_emulator.cli.realtime_args import add_node_arguments, node_setup
 from ecu_emulator.realtime.epoch import parse_epoch
 
@@ -22,6 +23,8 @@ def cmd(a: argparse.Namespace) -> int:
     from ecu_emulator.report.outputs import json_safe
 
     sc, ps = node_setup(a)
+    if a.out is not None:
+        out_dir(a.out)
     r = run_plant(sc, ps, a.interface, a.channel, parse_epoch(a.epoch))
     tr = r.pop("trace")
     if a.out is not None:

@@ -13,7 +13,7 @@ from typing import Any
 
 from tqdm import tqdm
 
-from ecu_emulator.cli.args import add_ecu_arguments, add_timing_argument, backend_of
+from ecu_emulator.cli.args import add_ecu_arguments, add_timing_argument, backend_of, out_dir
 from ecu_emulator.config import load_params
 from ecu_emulator.options import LOG_FORMATS, RELEASES
 from ecu_emulator.scenario import BUILTIN, ScenarioError, load_scenario
@@ -97,6 +97,8 @@ def cmd(a: argparse.Namespace) -> int:
     from ecu_emulator.report.outputs import summary, write_run
 
     a.backend = backend_of(a)
+    if a.out is not None:
+        out_dir(a.out)
     sc = load_scenario(a.scenario)
     if a.duration is not None:
         if a.duration <= 0:

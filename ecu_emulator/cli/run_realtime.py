@@ -8,6 +8,7 @@ import json
 from pathlib import Path
 from typing import Any
 
+from ecu_emulator.cli.args import out_dir
 from ecu_emulator.cli.realtime_args import node_setup
 from ecu_emulator.report.outputs import json_safe
 from ecu_emulator.scenario import ScenarioError
@@ -28,6 +29,8 @@ def cmd_realtime(a: argparse.Namespace) -> int:
     from ecu_emulator.realtime.pair import PairSpec, run_pair
 
     _check(a)
+    if a.out is not None:
+        out_dir(a.out)
     channel = a.channel or "vcan0"
     sc, ps = node_setup(a)  # the same checks the nodes make, before anything starts
     spec = PairSpec(

@@ -45,20 +45,20 @@ class WallScheduler(Scheduler):
     def run_wall(
         self, t_end_us: int, wait: Callable[[float], None], stop: threading.Event | None = None
     ) -> None:
-        """Run events until ``t_end_us`` (or ``stop``); ``wait(timeout_s)`` waits for (and handles) at
+        """Run the events due before ``t_end_us`` (until ``stop``); ``wait(timeout_s)`` waits for (and handles) at
         most one frame, returning at its arrival or after the timeout."""
         h = self._wheap
         while stop is None or not stop.is_set():
             now = self.clock_us()
-            if now >= t_end_us:
-                break
-            if h and h[0][0] <= now:
+            if h and h[0][0] <= min(now, t_end_us - 1):  # every event due before the end runs
                 t, prio, _, action = heapq.heappop(h)
                 self.now_us = now
                 if prio == PRIO_TASK:
                     self.lateness_us.append(now - t)
                 action(t)
                 continue
+            if now >= t_end_us:
+                break
             nxt = h[0][0] if h else t_end_us
             self.now_us = now
             wait(max(0, min(nxt, t_end_us) - now) * 1e-6)

@@ -19,7 +19,7 @@ import can
 from ecu_emulator.bench.common import reference
 from ecu_emulator.bench.ecu_node import EcuNode
 from ecu_emulator.canbus import codec
-from ecu_emulator.canbus.vtime import open_bus
+from ecu_emulator.canbus.vtime import PRIO_TASK, open_bus
 from ecu_emulator.config import ParamSet
 from ecu_emulator.ecu.factory import make_can_layer, make_ecu
 from ecu_emulator.ecu.interface import EcuMode, EcuOutput
@@ -57,7 +57,8 @@ def run_ecu(
     epoch: EpochSource | None = None,
     stop: threading.Event | None = None,
 ) -> dict[str, Any]:
-    """Run the ECU node until ``sc.duration`` (plus a short tail) after the epoch, or ``stop``."""
+    """Run the ECU node until it has sent the command of the plant's last slot (at most
+    ``sc.duration`` plus a short tail after the epoch), or ``stop``."""
     T_us = round(ps.ecu.T * 1e6)
     algo = make_ecu(backend, ps, observer, controller)
     layer = make_can_layer(backend)
@@ -73,9 +74,14 @@ def run_ecu(
         sched = WallScheduler(ep)
         medium = WallMedium(bus, sched)
 
+        n = round(sc.duration / ps.ecu.T)
+        done = threading.Event()  # set once the command of the plant's last slot is sent
+
         def on_output(t_us: int, out: EcuOutput, sample_us: int) -> None:
             if medium.current is not None and medium.current.arbitration_id == _SENSORS:
                 latency.append(realtime_us() - medium.current_rx_us)
+            if sample_us >= (n - 1) * T_us:
+                sched.at(t_us, lambda t: done.set(), PRIO_TASK + 1)  # after the send at t_us
 
         node = EcuNode(
             sched,
@@ -89,8 +95,15 @@ def run_ecu(
             can_layer=layer,
         )
         end = round(sc.duration * 1e6) + TAIL_US
+        if stop is not None:
+
+            def relay(ev: threading.Event = stop) -> None:
+                ev.wait()
+                done.set()
+
+            threading.Thread(target=relay, daemon=True).start()
         with contextlib.suppress(KeyboardInterrupt):
-            sched.run_wall(end, medium.wait, stop)
+            sched.run_wall(end, medium.wait, done)
     finally:
         bus.shutdown()
     late = sched.lateness_us

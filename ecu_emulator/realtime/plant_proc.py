@@ -113,7 +113,7 @@ def run_plant(
         n = round(sc.duration / ps.ecu.T)
         diverged: str | None = None
         try:
-            sched.run_wall((n - 1) * T_us + 1, medium.wait, stop)
+            sched.run_wall(n * T_us, medium.wait, stop)  # n samples, and the command of the last
         except PlantLimitError as exc:
             diverged = str(exc)
         except KeyboardInterrupt:

@@ -1,0 +1,58 @@
+"""The two-process real-time bench over python-can-remote on 127.0.0.1: the plant and the ECU are
+separate processes paced by the wall clock, sharing one epoch. Wall-clock runs on a shared machine
+are not repeatable, so what is asserted is what must hold at any load a 1 kHz loop survives: the
+constraint, every frame accounted for on both sides, and a tracking error of the order of the
+virtual-time bench's (the timing figures themselves go to benchmarks/bench_realtime.py)."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+from ecu_emulator.bench.over_bus import BusOptions, run_over_bus
+from ecu_emulator.config import load_params
+from ecu_emulator.realtime.pair import PairSpec, run_pair
+from ecu_emulator.scenario import load_scenario
+
+DURATION = 2.0
+
+
+def test_python_pair_over_remote_keeps_the_constraint_and_counts_every_frame(remote_channel: str) -> None:
+    res = run_pair(PairSpec("remote", remote_channel, duration=DURATION))
+    plant, ecu = res["plant"], res["ecu"]
+    assert plant["diverged"] is None
+    n = round(DURATION / 1e-3)
+    assert plant["samples"] == n and plant["frames"]["tx"] == n
+    # remote loses nothing: the ECU got every sample and the plant every command the ECU sent
+    assert ecu["rx_frames"] == n
+    valve_sent = ecu["releases"]
+    f = plant["frames"]
+    assert f["applied"] + f["rejected"] == valve_sent and f["rejected"] == 0
+    assert ecu["counters"]["crc_error"] == ecu["counters"]["wrong_dlc"] == 0
+    m = plant["metrics"]
+    assert m["violations"] == 0
+    # the same scenario in virtual time with exact frame timing, for scale: the wall-clock loop adds
+    # jitter (bridged slots, late samples) but must stay of the same order
+    sc = dataclasses.replace(load_scenario("step"), duration=DURATION)
+    ref = run_over_bus(sc, load_params("default"), backend="sil", opts=BusOptions())
+    assert m["rmse_xi1_m"] <= 3.0 * ref.metrics["rmse_xi1_m"], (m["rmse_xi1_m"], ref.metrics["rmse_xi1_m"])
+    lat = ecu["latency_us"]
+    assert lat["n"] >= n // 2 and 0 < lat["p50"] <= lat["p99"] <= lat["max"]
+    assert math.isfinite(plant["lateness_us"]["p99"])
+
+
+def test_run_realtime_cli_reports_latency_and_deadline_misses(remote_channel: str, tmp_path: Path) -> None:
+    out = subprocess.run(
+        [sys.executable, "-m", "ecu_emulator.cli", "run", "--realtime", "--bus", "remote", "--channel",
+         remote_channel, "--duration", "1", "--json", "--out", str(tmp_path)],
+        capture_output=True, text=True, timeout=300, check=False,
+    )  # fmt: skip
+    assert out.returncode == 0, out.stderr
+    s = json.loads(out.stdout.strip().splitlines()[-1])
+    assert s["violations"] == 0 and s["realtime"]["latency_us"]["n"] > 0
+    assert set(s["realtime"]["deadline_misses"]) == {"plant", "ecu"}
+    assert (tmp_path / "trace.csv").is_file() and (tmp_path / "metrics.json").is_file()
