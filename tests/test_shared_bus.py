@@ -8,10 +8,9 @@ from __future__ import annotations
 
 import dataclasses
 import random
-import threading
-import time
 
 import can
+from foreign_frames import assert_costs_only_counters, injecting, random_frame
 
 from ecu_emulator.bench.over_bus import BusOptions, run_over_bus
 from ecu_emulator.canbus import codec
@@ -21,21 +20,6 @@ from ecu_emulator.scenario import load_scenario
 
 SENSORS = codec.message(codec.PLANT_SENSORS).frame_id
 VALVE = codec.message(codec.VALVE_COMMAND).frame_id
-STATUS = {codec.message(codec.ECU_STATUS1).frame_id, codec.message(codec.ECU_STATUS2).frame_id}
-BENCH_IDS = {m.frame_id for m in codec.DB.messages}
-OTHER_IDS = (0x050, 0x123, 0x200, 0x7FF)
-
-
-def random_frame(rng: random.Random) -> can.Message:
-    """A random frame on a bench identifier or another one, DLC 3 or 8. A payload whose E2E CRC
-    happens to be right (1 in 256 on a bench id) is a masquerade no CRC can catch: its CRC byte is
-    flipped, so that every injected frame is one the receiver must refuse."""
-    fid = rng.choice((*sorted(BENCH_IDS), *OTHER_IDS))
-    data = bytearray(rng.randrange(256) for _ in range(rng.choice((3, 8))))
-    msg = codec.DB.get_message_by_frame_id(fid) if fid in BENCH_IDS else None
-    if msg is not None and len(data) == msg.length and data[0] == codec.compute_crc(msg.name, bytes(data)):
-        data[0] ^= 0xFF
-    return can.Message(arbitration_id=fid, data=bytes(data), is_extended_id=False)
 
 
 def test_foreign_frames_on_a_shared_virtual_channel_never_shift_the_bench_frames() -> None:
@@ -73,40 +57,6 @@ def test_random_traffic_from_another_remote_client_costs_only_counters(remote_ch
     ps = load_params("default")
     opts = BusOptions(interface="remote", channel=remote_channel)
     clean = run_over_bus(sc, ps, backend="sil", opts=opts)
-    stop = threading.Event()
-    sent: list[can.Message] = []
-
-    def inject() -> None:
-        bus = can.Bus(interface="remote", channel=remote_channel)
-        rng = random.Random(1)
-        try:
-            while not stop.is_set():
-                m = random_frame(rng)
-                bus.send(m)
-                sent.append(m)
-                time.sleep(0.01)  # about 100 frames per second
-        finally:
-            bus.shutdown()
-
-    th = threading.Thread(target=inject)
-    th.start()
-    try:
+    with injecting(lambda: can.Bus(interface="remote", channel=remote_channel)) as sent:
         dirty = run_over_bus(sc, ps, backend="sil", opts=opts)
-    finally:
-        stop.set()
-        th.join()
-    assert clean.diverged is None and dirty.diverged is None
-    assert dirty.metrics["violations"] == 0
-    assert dirty.metrics["rmse_xi1_m"] <= 1.2 * clean.metrics["rmse_xi1_m"]
-    assert dirty.metrics["std_u_A"] <= 1.2 * clean.metrics["std_u_A"]
-    foreign = dirty.extra["foreign_rx"]
-    n_ecu = sum(foreign["ECU"].values())
-    assert n_ecu >= 10 and n_ecu <= len(sent)  # it did read what the other client sent
-    # every foreign frame the ECU read on the sensor id was refused and counted; on the ECU's own
-    # ids it was ignored; the plant refused every foreign frame on the command id or an unknown id
-    ecu_on_sensors = foreign["ECU"].get(f"0x{SENSORS:03X}", 0)
-    plant_refused = sum(n for fid, n in foreign["PLANT"].items() if int(fid, 16) not in BENCH_IDS - {VALVE})
-    assert dirty.extra["frames"]["rejected"] == ecu_on_sensors + plant_refused + sum(
-        n for fid, n in foreign["ECU"].items() if int(fid, 16) not in BENCH_IDS
-    )
-    assert clean.extra["frames"]["rejected"] == 0
+    assert_costs_only_counters(clean, dirty, sent)

@@ -348,3 +348,59 @@ def test_injected_bad_crc_and_stale_counter_are_rejected_and_counted(backend: st
         again = layer.rx(t, SENSORS_ID, d)
         assert again is not None and again.counter == 1
         assert layer.counters.rejected == 2
+
+
+# --------------------------------------------------------------------------------------------
+# 5. a bus shared with other programs: random frames from another socket on vcan0
+# --------------------------------------------------------------------------------------------
+def test_random_traffic_from_another_socket_costs_only_counters() -> None:
+    """Another program on vcan0 sends random frames (bench identifiers and others, DLC 3 or 8,
+    about 100 per second) while the virtual-time bench runs over vcan0: the loop controls as well
+    as without them, and each one the nodes read is refused (or ignored) and counted."""
+    from foreign_frames import assert_costs_only_counters, injecting
+
+    from ecu_emulator.bench.over_bus import BusOptions, run_over_bus
+    from ecu_emulator.config import load_params
+    from ecu_emulator.scenario import load_scenario
+
+    sc = dataclasses.replace(load_scenario("step"), duration=DURATION_S)
+    ps = load_params("default")
+    opts = BusOptions(interface="socketcan", channel=IFACE)
+    clean = run_over_bus(sc, ps, backend="sil", opts=opts)
+    with injecting(lambda: can.Bus(interface="socketcan", channel=IFACE)) as sent:
+        dirty = run_over_bus(sc, ps, backend="sil", opts=opts)
+    assert_costs_only_counters(clean, dirty, sent)
+
+
+# --------------------------------------------------------------------------------------------
+# 6. the real-time pair: plant and ECU as separate processes paced by the wall clock
+# --------------------------------------------------------------------------------------------
+RT_PERIOD_US = 2000  # the longest period the loop holds (3 ms breaks it); the guest is slow
+RT_DURATION_S = 2.0
+
+
+def _report_rt(name: str, res: dict[str, Any]) -> None:
+    p, e = res["plant"], res["ecu"]
+    lat = e["latency_us"]
+    print(
+        f"\n[{name}] emulated vcan0 in the TCG guest, T = {p['period_us']} us, {p['samples']} samples: "
+        f"latency p50/p99/max {lat['p50']:.0f}/{lat['p99']:.0f}/{lat['max']:.0f} us, "
+        f"deadline misses plant {p['deadline_misses']} ECU {e['deadline_misses']}, "
+        f"RMSE(xi1) {p['metrics'].get('rmse_xi1_m', float('nan')):.3g} m, violations {p['metrics'].get('violations')}"
+    )
+
+
+def test_realtime_python_pair_on_vcan0_reports_latency_and_deadline_misses() -> None:
+    from ecu_emulator.realtime.pair import PairSpec, run_pair
+
+    res = run_pair(PairSpec("socketcan", IFACE, duration=RT_DURATION_S, period_us=RT_PERIOD_US))
+    _report_rt("python plant + python ECU", res)
+    p, e = res["plant"], res["ecu"]
+    n = round(RT_DURATION_S * 1e6 / RT_PERIOD_US)
+    assert p["samples"] == n and p["frames"]["tx"] == n
+    assert e["rx_frames"] == n  # vcan0 loses nothing; the ECU read every sample
+    assert p["frames"]["rejected"] == 0 and e["counters"]["crc_error"] == 0
+    # every command the plant read was applied; the last few may come after it stopped
+    assert 0 < p["frames"]["applied"] <= e["releases"] and p["frames"]["rx"] == p["frames"]["applied"]
+    assert e["latency_us"]["n"] > 0 and p["lateness_us"]["n"] >= n
+    assert p["diverged"] is None
