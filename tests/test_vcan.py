@@ -375,15 +375,21 @@ def test_random_traffic_from_another_socket_costs_only_counters() -> None:
 # --------------------------------------------------------------------------------------------
 # 6. the real-time pair: plant and ECU as separate processes paced by the wall clock
 # --------------------------------------------------------------------------------------------
-RT_PERIOD_US = 2000  # the longest period the loop holds (3 ms breaks it); the guest is slow
-RT_DURATION_S = 2.0
+# The loop holds T = 2 ms at most (3 ms breaks it in virtual time); the TCG guest, one vCPU for
+# both processes, is 15-30x slower than the host: Python there cannot hold any such period in real
+# time (at T = 2 ms the plant fell to one sample every 6 ms and the loop diverged). So the guest runs
+# the 1 kHz loop slowed down 25x: a bench millisecond lasts 25 ms of wall time.
+RT_PERIOD_US = 1000
+RT_SLOWDOWN = 25.0
+RT_DURATION_S = 1.0
 
 
 def _report_rt(name: str, res: dict[str, Any]) -> None:
     p, e = res["plant"], res["ecu"]
     lat = e["latency_us"]
     print(
-        f"\n[{name}] emulated vcan0 in the TCG guest, T = {p['period_us']} us, {p['samples']} samples: "
+        f"\n[{name}] emulated vcan0 in the TCG guest, T = {p['period_us']} us slowed {p['slowdown']}x, "
+        f"{p['samples']} samples: "
         f"latency p50/p99/max {lat['p50']:.0f}/{lat['p99']:.0f}/{lat['max']:.0f} us, "
         f"deadline misses plant {p['deadline_misses']} ECU {e['deadline_misses']}, "
         f"RMSE(xi1) {p['metrics'].get('rmse_xi1_m', float('nan')):.3g} m, violations {p['metrics'].get('violations')}"
@@ -393,7 +399,8 @@ def _report_rt(name: str, res: dict[str, Any]) -> None:
 def test_realtime_python_pair_on_vcan0_reports_latency_and_deadline_misses() -> None:
     from ecu_emulator.realtime.pair import PairSpec, run_pair
 
-    res = run_pair(PairSpec("socketcan", IFACE, duration=RT_DURATION_S, period_us=RT_PERIOD_US))
+    spec = PairSpec("socketcan", IFACE, duration=RT_DURATION_S, period_us=RT_PERIOD_US, slowdown=RT_SLOWDOWN)
+    res = run_pair(spec)
     _report_rt("python plant + python ECU", res)
     p, e = res["plant"], res["ecu"]
     n = round(RT_DURATION_S * 1e6 / RT_PERIOD_US)
@@ -403,4 +410,4 @@ def test_realtime_python_pair_on_vcan0_reports_latency_and_deadline_misses() -> 
     # every command the plant read was applied; the last few may come after it stopped
     assert 0 < p["frames"]["applied"] <= e["releases"] and p["frames"]["rx"] == p["frames"]["applied"]
     assert e["latency_us"]["n"] > 0 and p["lateness_us"]["n"] >= n
-    assert p["diverged"] is None
+    assert p["diverged"] is None and p["metrics"]["violations"] == 0

@@ -24,7 +24,9 @@ def cmd(a: argparse.Namespace) -> int:
 
     backend = backend_of(a)
     sc, ps = node_setup(a)
-    r = run_ecu(sc, ps, a.interface, a.channel, backend, a.observer, a.controller, parse_epoch(a.epoch))
+    r = run_ecu(
+        sc, ps, a.interface, a.channel, backend, a.observer, a.controller, parse_epoch(a.epoch), slowdown=a.slowdown
+    )
     if a.json:
         print(json.dumps(json_safe(r)))
         return 0

@@ -25,7 +25,7 @@ def cmd(a: argparse.Namespace) -> int:
     sc, ps = node_setup(a)
     if a.out is not None:
         out_dir(a.out)
-    r = run_plant(sc, ps, a.interface, a.channel, parse_epoch(a.epoch))
+    r = run_plant(sc, ps, a.interface, a.channel, parse_epoch(a.epoch), slowdown=a.slowdown)
     tr = r.pop("trace")
     if a.out is not None:
         from pathlib import Path

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import math
 
 from ecu_emulator.config import ParamSet, load_params
 from ecu_emulator.scenario import BUILTIN, Scenario, ScenarioError, load_scenario
@@ -24,7 +25,17 @@ def add_node_arguments(p: argparse.ArgumentParser) -> None:
         help="Unix time (s) of slot 0, or 'stdin'; default: the plant starts at the next whole second and "
         "the ECU (started first) takes the whole second of the first sample",
     )
+    add_slowdown_argument(p)
     p.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+def add_slowdown_argument(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--slowdown",
+        type=float,
+        default=1.0,
+        help="run K times slower than real time (a bench ms lasts K ms: for an emulated, slower machine)",
+    )
 
 
 def node_setup(a: argparse.Namespace) -> tuple[Scenario, ParamSet]:
@@ -33,6 +44,8 @@ def node_setup(a: argparse.Namespace) -> tuple[Scenario, ParamSet]:
         if not a.duration > 0:
             raise ScenarioError(f"--duration must be > 0, got {a.duration}")
         sc = dataclasses.replace(sc, duration=a.duration)
+    if not (a.slowdown >= 1.0 and math.isfinite(a.slowdown)):
+        raise ScenarioError(f"--slowdown must be a number >= 1, got {a.slowdown}")
     ps = load_params(a.params)
     if a.period_us is not None:
         if not 100 <= a.period_us <= 3900:

@@ -14,6 +14,7 @@ from typing import Any
 from tqdm import tqdm
 
 from ecu_emulator.cli.args import add_ecu_arguments, add_timing_argument, backend_of, out_dir
+from ecu_emulator.cli.realtime_args import add_slowdown_argument
 from ecu_emulator.config import load_params
 from ecu_emulator.options import LOG_FORMATS, RELEASES
 from ecu_emulator.scenario import BUILTIN, ScenarioError, load_scenario
@@ -71,6 +72,7 @@ def add_parser(sub: Any) -> None:
     )
     r.add_argument("--ecu", default="py", choices=["py", "c"], help="--realtime: the Python ECU or the C virtual ECU")
     r.add_argument("--period-us", type=int, default=None, help="--realtime: control period (default 1000)")
+    add_slowdown_argument(r)
     r.set_defaults(func=cmd)
 
 
@@ -91,8 +93,8 @@ def cmd(a: argparse.Namespace) -> int:
         from ecu_emulator.cli.run_realtime import cmd_realtime
 
         return cmd_realtime(a)
-    if a.ecu != "py" or a.period_us is not None:
-        raise ScenarioError("--ecu and --period-us apply to --realtime runs")
+    if a.ecu != "py" or a.period_us is not None or a.slowdown != 1.0:
+        raise ScenarioError("--ecu, --period-us and --slowdown apply to --realtime runs")
     from ecu_emulator.bench.no_bus import run_closed_loop
     from ecu_emulator.report.outputs import summary, write_run
 

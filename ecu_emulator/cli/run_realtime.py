@@ -43,6 +43,7 @@ def cmd_realtime(a: argparse.Namespace) -> int:
         a.ecu,
         a.backend or "sil",
         Path(a.out) if a.out is not None else None,
+        a.slowdown,
     )
     c_cmd = None
     if a.ecu == "c":

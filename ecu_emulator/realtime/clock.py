@@ -6,6 +6,11 @@ run at its instant or, when the process was late, as soon as it can; its action 
 it was due (the plant samples its model at that instant, the ECU keeps its grid), and how late
 it started is recorded. Between events the loop waits for frames on the medium, so a frame is
 handled when it arrives.
+
+``slowdown`` K >= 1 runs the bench K times slower than real time: a bench microsecond lasts K
+wall microseconds. A machine K times slower than the one the loop was designed for (an emulated
+guest) then keeps the timing relations of the 1 kHz loop while its wall-clock period is K ms.
+Lateness is recorded in wall microseconds.
 """
 
 from __future__ import annotations
@@ -25,15 +30,22 @@ def realtime_us() -> int:
 
 
 class WallScheduler(Scheduler):
-    def __init__(self, epoch_us: int) -> None:
+    def __init__(self, epoch_us: int, slowdown: float = 1.0) -> None:
         super().__init__()
+        if not slowdown >= 1.0:
+            raise ValueError(f"slowdown must be >= 1, got {slowdown}")
         self.epoch_us = epoch_us
+        self.slowdown = slowdown
         self._wheap: list[tuple[int, int, int, Action]] = []
         self._wseq = itertools.count()
         self.lateness_us: list[int] = []  # per task event (sampling, release deadline): start - due
 
+    def bench_us(self, wall_us: int) -> int:
+        """Bench time of a CLOCK_REALTIME instant (us since the Unix epoch)."""
+        return round((wall_us - self.epoch_us) / self.slowdown)
+
     def clock_us(self) -> int:
-        return realtime_us() - self.epoch_us
+        return self.bench_us(realtime_us())
 
     def at(self, t_us: int, action: Action, prio: int = PRIO_TASK) -> None:
         """Run ``action(t_us)`` at ``t_us``; an instant already past runs at the next chance."""
@@ -54,11 +66,11 @@ class WallScheduler(Scheduler):
                 t, prio, _, action = heapq.heappop(h)
                 self.now_us = now
                 if prio == PRIO_TASK:
-                    self.lateness_us.append(now - t)
+                    self.lateness_us.append(round((now - t) * self.slowdown))
                 action(t)
                 continue
             if now >= t_end_us:
                 break
             nxt = h[0][0] if h else t_end_us
             self.now_us = now
-            wait(max(0, min(nxt, t_end_us) - now) * 1e-6)
+            wait(max(0, min(nxt, t_end_us) - now) * 1e-6 * self.slowdown)

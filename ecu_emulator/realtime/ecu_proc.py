@@ -56,6 +56,7 @@ def run_ecu(
     controller: str = "DBLF-CFBC",
     epoch: EpochSource | None = None,
     stop: threading.Event | None = None,
+    slowdown: float = 1.0,
 ) -> dict[str, Any]:
     """Run the ECU node until it has sent the command of the plant's last slot (at most
     ``sc.duration`` plus a short tail after the epoch), or ``stop``."""
@@ -71,7 +72,7 @@ def run_ecu(
             ep = realtime_us()
         if epoch is not None:
             check_not_past(ep, "the ECU")
-        sched = WallScheduler(ep)
+        sched = WallScheduler(ep, slowdown)
         medium = WallMedium(bus, sched)
 
         n = round(sc.duration / ps.ecu.T)
@@ -124,5 +125,6 @@ def run_ecu(
         "final_mode": EcuMode(node.mode).name,
         "latency_us": percentiles(latency),
         "lateness_us": percentiles(late),
-        "deadline_misses": sum(1 for x in late if 2 * x > T_us),
+        "deadline_misses": sum(1 for x in late if 2 * x > T_us * slowdown),
+        "slowdown": slowdown,
     }

@@ -52,7 +52,7 @@ class WallMedium:
         stamp = round(msg.timestamp * 1e6)
         rx_us = stamp if 0 <= now - stamp < 1_000_000 else now  # a kernel stamp on this clock, or now
         self.counters.rx += 1
-        t = rx_us - self.sched.epoch_us
+        t = self.sched.bench_us(rx_us)
         self.sched.now_us = t
         self.current, self.current_rx_us = msg, rx_us
         try:

@@ -39,6 +39,7 @@ class PairSpec:
     ecu: str = "py"  # py | c
     backend: str = "sil"
     out: Path | None = None
+    slowdown: float = 1.0  # the bench runs this many times slower than real time
 
 
 def _node_cmd(role: str, s: PairSpec) -> list[str]:
@@ -48,6 +49,8 @@ def _node_cmd(role: str, s: PairSpec) -> list[str]:
         cmd += ["--duration", repr(s.duration)]
     if s.period_us is not None:
         cmd += ["--period-us", str(s.period_us)]
+    if s.slowdown != 1.0:
+        cmd += ["--slowdown", repr(s.slowdown)]
     if role == "ecu":
         cmd += ["--backend", s.backend]
     if role == "plant" and s.out is not None:
@@ -102,7 +105,7 @@ def run_pair(s: PairSpec, c_ecu_cmd: list[str] | None = None) -> dict[str, Any]:
         for name, p in procs.items():
             if name == "plant" or c_ecu_cmd is None:
                 _send_epoch(p, epoch)
-        wait = (epoch - realtime_us()) / 1e6 + (s.duration or 60.0) + 120.0
+        wait = (epoch - realtime_us()) / 1e6 + (s.duration or 60.0) * s.slowdown + 120.0
         t0 = time.monotonic()
         plant = _summary("plant", procs["plant"], wait)
         ecu = _summary("ECU", procs["ECU"], max(10.0, wait - (time.monotonic() - t0)))

@@ -74,6 +74,7 @@ def run_plant(
     channel: str,
     epoch: EpochSource | None = None,
     stop: threading.Event | None = None,
+    slowdown: float = 1.0,
 ) -> dict[str, Any]:
     """Run the plant node for ``sc.duration`` from the epoch (or until ``stop``); its summary."""
     T_us = round(ps.ecu.T * 1e6)
@@ -81,7 +82,7 @@ def run_plant(
     try:
         ep = epoch() if epoch is not None else next_whole_second()
         check_not_past(ep, "the plant")
-        sched = WallScheduler(ep)
+        sched = WallScheduler(ep, slowdown)
         medium = WallMedium(bus, sched)
         plant = Plant(sc.plant, sc.build_disturbances())
         s0 = initial_state(sc)
@@ -147,6 +148,7 @@ def run_plant(
         "failsafe": {"count": c.failsafe, "time_s": node.failsafe_us * 1e-6},
         "actuation_delay_us": percentiles(node.actuation_delays_us),
         "lateness_us": percentiles(late),
-        "deadline_misses": sum(1 for x in late if 2 * x > T_us),
+        "deadline_misses": sum(1 for x in late if 2 * x > T_us * slowdown),
+        "slowdown": slowdown,
         "trace": tr,
     }
