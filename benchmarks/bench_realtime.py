@@ -80,6 +80,7 @@ def main() -> None:
     ap.add_argument("--ecu", default="py", choices=["py", "c"])
     ap.add_argument("--period-us", type=int, default=None)
     ap.add_argument("--duration", type=float, default=5.0)
+    ap.add_argument("--slowdown", type=float, default=1.0, help="a bench ms lasts K wall ms (aseha run --slowdown)")
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args()
@@ -87,7 +88,9 @@ def main() -> None:
         channel = a.channel
         if a.interface == "remote" and channel is None:
             channel = stack.enter_context(remote_server())
-        spec = PairSpec(a.interface, channel or "vcan0", duration=a.duration, period_us=a.period_us, ecu=a.ecu)
+        spec = PairSpec(
+            a.interface, channel or "vcan0", duration=a.duration, period_us=a.period_us, ecu=a.ecu, slowdown=a.slowdown
+        )
         runs = [one(spec) for _ in range(a.repeat)]
     med = {
         k: statistics.median(r["latency_us"][k] for r in runs) for k in ("p50", "p99", "max")
@@ -96,6 +99,7 @@ def main() -> None:
         "interface": a.interface,
         "ecu": a.ecu,
         "period_us": a.period_us or 1000,
+        "slowdown": a.slowdown,
         "duration_s": a.duration,
         "in_vm": os.environ.get("ASEHA_IN_VM") == "1",
         "load1": os.getloadavg()[0],
@@ -106,7 +110,8 @@ def main() -> None:
         print(json.dumps(res))
         return
     where = "emulated vcan0 in the TCG guest" if res["in_vm"] else f"{a.interface} on this host"
-    print(f"real-time pair ({a.ecu} ECU), {where}, T = {res['period_us']} us, {a.repeat} x {a.duration} s, "
+    print(f"real-time pair ({a.ecu} ECU), {where}, T = {res['period_us']} us (slowdown {a.slowdown}), "
+          f"{a.repeat} x {a.duration} s, "
           f"load average {res['load1']:.1f}")  # fmt: skip
     for i, r in enumerate(runs):
         lat = r["latency_us"]

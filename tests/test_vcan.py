@@ -378,10 +378,11 @@ def test_random_traffic_from_another_socket_costs_only_counters() -> None:
 # The loop holds T = 2 ms at most (3 ms breaks it in virtual time); the TCG guest, one vCPU for
 # both processes, is 15-30x slower than the host: Python there cannot hold any such period in real
 # time (at T = 2 ms the plant fell to one sample every 6 ms and the loop diverged). So the guest runs
-# the 1 kHz loop slowed down 25x: a bench millisecond lasts 25 ms of wall time.
+# the 1 kHz loop slowed down: a bench millisecond lasts RT_SLOWDOWN ms of wall time (at 25x the
+# loop still lagged, RMSE 1.5 mm; at 50x two runs gave 12.7 um and, with the host loaded, 1.7 mm).
 RT_PERIOD_US = 1000
-RT_SLOWDOWN = 25.0
-RT_DURATION_S = 1.0
+RT_SLOWDOWN = 40.0
+RT_DURATION_S = 2.0
 
 
 def _report_rt(name: str, res: dict[str, Any]) -> None:
