@@ -28,6 +28,15 @@ options, sensors, initial state and seed. TOML layout (every key optional, defau
     pressure_noise = 0.0      # Pa
 
 A wrong or unknown field raises ``ScenarioError`` naming it.
+
+Built-ins: ``step`` and ``compound`` (the paper's jerk-channel disturbances of section 5), ``none``,
+``force-step`` (8 kN), ``physical-leakage`` (the step with the physical leakage form), and the
+force steps of the paper's companion tables (``aseha paper``): ``force+5kN``, ``force-5kN`` and
+``force-15kN``, a force of +5, -5 or -15 kN on the sprung mass from 1 s to 5 s of a 6 s run, ideal
+sensors. A positive force pushes the sprung mass down (it adds to the load, as a payload would); a
+negative one lifts it. In eq. 6 a force F is no jerk-channel step of its own: it enters through the
+leakage, which carries the load force, as ``d_ext = -cl F / m`` (about -7.5e-3 m/s^3 per N at
+mid-stroke, ``force_step_window``), plus an impulse at each edge.
 """
 
 from __future__ import annotations
@@ -41,6 +50,7 @@ from typing import Any
 from plant_sim.disturbance import Disturbances, Noise, Profile, Sine, Step, Sum, Zero
 from plant_sim.params import PlantParams
 from plant_sim.sensors import SensorSpec, SensorSuite
+from plant_sim.third_order import ThirdOrderModel
 
 
 class ScenarioError(ValueError):
@@ -98,6 +108,16 @@ class Scenario:
                 return d.t_on, min(d.t_off, self.duration), d.amplitude
         return None
 
+    def force_step_window(self) -> tuple[float, float, float] | None:
+        """(t_on, t_off, D) of the first force step, D its image in eq. 6's jerk channel at
+        mid-stroke, ``-cl(0) F / m`` (m/s^3): the scale of the convergence metrics, which then judge
+        the estimate z4 against the true d_ext (``metrics.step_metrics``, target ``d_ext``)."""
+        for d in self.disturbances:
+            if d.channel == "force" and d.kind == "step":
+                D = -ThirdOrderModel(self.plant).cl(0.0) * d.amplitude / self.plant.m_L
+                return d.t_on, min(d.t_off, self.duration), D
+        return None
+
 
 def _paper_step() -> tuple[DisturbanceSpec, ...]:
     return (DisturbanceSpec("jerk", "step", 10.0, 1.0, 5.0),)
@@ -107,12 +127,21 @@ def _paper_compound() -> tuple[DisturbanceSpec, ...]:
     return (DisturbanceSpec("jerk", "sine", 3.0, freq_hz=0.2), DisturbanceSpec("jerk", "noise", 0.1, hold=1e-3))
 
 
+def _force_step(newton: float) -> tuple[DisturbanceSpec, ...]:
+    return (DisturbanceSpec("force", "step", newton, 1.0, 5.0),)
+
+
+# the force steps of the paper's companion tables (aseha paper), 1 s to 5 s of a 6 s run
+COMPANION_FORCE_STEPS: dict[str, float] = {"force+5kN": 5000.0, "force-5kN": -5000.0, "force-15kN": -15000.0}
+
+
 BUILTIN: dict[str, Scenario] = {
     "step": Scenario("step", disturbances=_paper_step()),
     "compound": Scenario("compound", disturbances=_paper_compound()),
     "none": Scenario("none"),
     "force-step": Scenario("force-step", disturbances=(DisturbanceSpec("force", "step", 8000.0, 1.0, 5.0),)),
     "physical-leakage": Scenario("physical-leakage", disturbances=_paper_step(), plant=PlantParams(leakage="physical")),
+    **{name: Scenario(name, disturbances=_force_step(f)) for name, f in COMPANION_FORCE_STEPS.items()},
 }
 
 
@@ -202,7 +231,8 @@ def scenario_from_dict(data: dict[str, Any], default_name: str = "custom") -> Sc
 
 
 def load_scenario(spec: str) -> Scenario:
-    """A built-in name (step, compound, none, force-step, physical-leakage) or a TOML file path."""
+    """A built-in name (``BUILTIN``: step, compound, none, force-step, physical-leakage, force+5kN,
+    force-5kN, force-15kN) or a TOML file path."""
     if spec in BUILTIN:
         return BUILTIN[spec]
     path = Path(spec)

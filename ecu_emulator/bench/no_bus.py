@@ -81,7 +81,7 @@ def run_closed_loop(
             progress((k + 1) / n)
     wall = time.perf_counter() - wall0
     tr = to_trace(rows)
-    m = compute(tr, T, sc.step_window())
+    m = compute(tr, T, sc.step_window(), sc.force_step_window())
     sim = len(tr.t) * T
     m.update({"sim_s": sim, "wall_s": wall, "rtf": sim / wall if wall > 0 else math.inf})
     if progress is not None:

@@ -192,7 +192,7 @@ def run_over_bus(
         if writer is not None:
             writer.stop()
     tr = to_trace(rows)
-    m = compute(tr, ps.ecu.T, sc.step_window())
+    m = compute(tr, ps.ecu.T, sc.step_window(), sc.force_step_window())
     sim = len(tr.t) * ps.ecu.T
     m.update({"sim_s": sim, "wall_s": wall, "rtf": sim / wall if wall > 0 else math.inf})
     pc, ec = pnode.counters, enode.counters

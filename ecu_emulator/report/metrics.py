@@ -15,6 +15,14 @@ Definitions (T = ECU period, sums over the N samples of the run unless said othe
 - step case (Table 2), on the window [t_on, t_off) of the jerk step of amplitude D:
   ``pe_m`` = max |e1| in the window; ``ct_s`` = time from t_on until |z4 - z4_before - D| stays
   within 5 % of |D| until t_off (NaN if never); ``os_pct`` = max(0, max(z4 - z4_before)/D - 1) x 100;
+- force step (the companion Table 2-bis), D its jerk-channel image (``Scenario.force_step_window``),
+  which varies along the stroke, so z4 is judged against the true d_ext: ``pe_m`` as above;
+  ``ct_s`` = time from t_on until |e4| stays within 5 % of |D| until t_off; ``os_pct`` =
+  max(0, max((z4 - d_ext)/D)) x 100, how far z4 goes beyond the truth in the step's direction;
+- ``min_pressure_Pa`` = the lowest chamber pressure (P_p or P_r) of the run: below zero (the tank
+  pressure P_0) the oil cavitates and the plant model (eqs. 2-3, constant bulk modulus) no longer holds;
+- ``w_max`` = the highest observer bandwidth w; ``w_above_min_frac`` = share of the samples with
+  w more than ``W_TOL`` above w_min (``bandwidth_metrics``; w_min is the ECU's, not the trace's);
 - ``hf_frac`` = share of xi1's energy (after removing its mean) in 130-180 rad/s, the lightly damped
   hydraulic mode that delay excites (docs/reconstruction.md, section 4);
 - ``osc_rms_m`` = sqrt(hf_frac) rmse_xi1_m, the RMS of xi1 in that band; a run "oscillates" when it
@@ -27,6 +35,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 
@@ -109,29 +118,64 @@ def band_fraction(sig: np.ndarray, T: float, lo: float, hi: float) -> float:
     return float(P[(w >= lo) & (w <= hi)].sum() / tot)
 
 
-def step_metrics(tr: Trace, T: float, window: tuple[float, float, float]) -> dict[str, float]:
+StepTarget = Literal["step", "d_ext"]
+
+# A bandwidth counts as adapted above w_min + W_TOL (rad/s): far above the firmware's Q-format
+# rounding of w (~2.4e-7 rad/s), far below any adaptation that matters.
+W_TOL = 1e-3
+
+
+def step_metrics(
+    tr: Trace, T: float, window: tuple[float, float, float], target: StepTarget = "step"
+) -> dict[str, float]:
+    """Table 2's pe/ct/os on ``window`` = (t_on, t_off, D); ``target`` "step": z4 against the step
+    D from its value before t_on (a jerk step); "d_ext": z4 against the true d_ext (a force step)."""
     t_on, t_off, D = window
     e1 = tr.x - tr.z1
     inw = (tr.t >= t_on) & (tr.t < t_off)
     if not inw.any() or D == 0.0:
         return {"pe_m": math.nan, "ct_s": math.nan, "os_pct": math.nan}
+    tw = tr.t[inw]
+    if target == "d_ext":
+        err = tr.z4[inw] - tr.d_ext[inw]
+        bad = ~(np.abs(err) <= 0.05 * abs(D))  # NaN (no ECU output yet) counts as not converged
+        over = err / D
+        os_d = max(0.0, float(np.nanmax(over))) * 100.0 if np.isfinite(over).any() else math.nan
+        return {"pe_m": _max_abs(e1[inw]), "ct_s": _settle(bad, tw, t_on), "os_pct": os_d}
     i0 = int(np.argmax(inw))
     base = float(tr.z4[i0 - 1]) if i0 > 0 else 0.0
     resp = tr.z4[inw] - base
-    tw = tr.t[inw]
     bad = np.abs(resp - D) > 0.05 * abs(D)
-    if not bad.any():
-        ct = 0.0
-    elif bad[-1]:
-        ct = math.nan
-    else:
-        last_bad = int(np.nonzero(bad)[0][-1])
-        ct = float(tw[last_bad + 1] - t_on)
     os = max(0.0, float(np.max(resp / D)) - 1.0) * 100.0
-    return {"pe_m": _max_abs(e1[inw]), "ct_s": ct, "os_pct": os}
+    return {"pe_m": _max_abs(e1[inw]), "ct_s": _settle(bad, tw, t_on), "os_pct": os}
 
 
-def compute(tr: Trace, T: float, step_window: tuple[float, float, float] | None = None) -> dict[str, float]:
+def _settle(bad: np.ndarray, tw: np.ndarray, t_on: float) -> float:
+    """Time from t_on after which no sample is ``bad`` up to the window's end (NaN if the last is)."""
+    if not bad.any():
+        return 0.0
+    if bad[-1]:
+        return math.nan
+    last_bad = int(np.nonzero(bad)[0][-1])
+    return float(tw[last_bad + 1] - t_on)
+
+
+def bandwidth_metrics(tr: Trace, w_min: float) -> dict[str, float]:
+    """``w_max`` and ``w_above_min_frac`` of the observer bandwidth (over the samples with an ECU output)."""
+    w = tr.w[np.isfinite(tr.w)]
+    if not w.size:
+        return {"w_max": math.nan, "w_above_min_frac": math.nan}
+    return {"w_max": float(w.max()), "w_above_min_frac": float(np.mean(w > w_min + W_TOL))}
+
+
+def compute(
+    tr: Trace,
+    T: float,
+    step_window: tuple[float, float, float] | None = None,
+    force_step_window: tuple[float, float, float] | None = None,
+) -> dict[str, float]:
+    """Every figure of the run; the step metrics on the jerk step's window if there is one, else on
+    the force step's (``force_step_window``, z4 judged against the true d_ext)."""
     xi1 = tr.xi1
     e1 = tr.x - tr.z1
     e4 = tr.d_ext - tr.z4
@@ -159,8 +203,11 @@ def compute(tr: Trace, T: float, step_window: tuple[float, float, float] | None 
         "barrier_clamps": int(np.sum(tr.clamped)),
     }
     m["osc_rms_m"] = math.sqrt(m["hf_frac"]) * m["rmse_xi1_m"] if math.isfinite(m["hf_frac"]) else math.nan
+    m["min_pressure_Pa"] = float(min(np.min(tr.Pp), np.min(tr.Pr))) if tr.Pp.size else math.nan
     if step_window is not None:
         m.update(step_metrics(tr, T, step_window))
+    elif force_step_window is not None:
+        m.update(step_metrics(tr, T, force_step_window, target="d_ext"))
     return m
 
 
