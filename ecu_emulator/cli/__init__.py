@@ -13,6 +13,7 @@ from ecu_emulator.cli import firmware, paper, replay, run
 from ecu_emulator.config import ConfigError
 from ecu_emulator.ecu.factory import SilUnsupportedError
 from ecu_emulator.ecu.sil.build import FirmwareBuildError
+from ecu_emulator.report.paper import PaperOptionError
 from ecu_emulator.scenario import ScenarioError
 
 SUBCOMMANDS = (run, replay, paper, firmware)
@@ -37,6 +38,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         FileNotFoundError,
         SilUnsupportedError,
         LogReadError,
+        PaperOptionError,
     ) as exc:
         print(f"aseha: error: {exc}", file=sys.stderr)
         return 2
