@@ -85,21 +85,29 @@ def test_bad_inputs_are_named(tmp_path: Path, capsys: pytest.CaptureFixture[str]
 
 def test_paper_writes_tables_figures_and_report(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "paper"
-    assert main(["paper", "--out", str(out), "--quiet"]) == 0
+    # shortened runs: this checks what is written, tests/test_paper.py what it says
+    assert main(["paper", "--out", str(out), "--quiet", "--duration-scale", "0.2", "--backend", "mil"]) == 0
     t = json.loads((out / "tables.json").read_text())
-    assert set(t["table2"]) == {"SESO", "VBESO", "PABESO"} == set(t["table3"])
-    assert set(t["table4"]) == {"CNISMC", "FBLF", "ABLF", "DBLF-CFBC"}
+    assert t["backend"] == "mil" and set(t["loops"]) == {"none"}
+    loop = t["loops"]["none"]
+    assert set(loop["table2"]) == {"SESO", "VBESO", "PABESO"} == set(loop["table3"])
+    assert set(loop["table4"]) == {"CNISMC", "FBLF", "ABLF", "DBLF-CFBC"}
     assert t["paper"]["table4"]["DBLF-CFBC"]["rmse_xi1_m"] == 5.10e-5
     for key in ("pe_m", "ct_s", "os_pct", "iae_e4"):
-        assert key in t["table2"]["PABESO"]
+        assert key in loop["table2"]["PABESO"] and key in loop["table2bis"]["force+5kN"]["PABESO"]
     for n in range(3, 14):
         assert (out / f"fig{n:02d}.png").read_bytes()[:4] == b"\x89PNG"
+    for slug in ("force_plus5kN", "force_minus5kN", "force_minus15kN"):
+        for n in (3, 4, 5, 6, 11, 12, 13):
+            assert (out / f"fig{n:02d}-{slug}.png").read_bytes()[:4] == b"\x89PNG"
+    assert not (out / "bus").exists()
     rep = (out / "report.md").read_text()
     for claim in ("Claim 1", "Claim 2", "Claim 3", "Claim 4"):
         assert claim in rep
-    assert "Deviations from the printed values" in rep
+    assert "Deviations from the printed values" in rep and "backend **mil**" in rep
     # the barrier claim holds in the default set and the report says so
     assert "Claim 3 (strict constraint satisfaction): HOLDS" in rep
+    assert t["summary"] in capsys.readouterr().out
 
 
 @pytest.mark.parametrize(
