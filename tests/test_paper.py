@@ -225,7 +225,7 @@ def test_the_report_opens_with_a_summary_whose_numbers_are_in_the_tables(report:
     doc, rep = report
     lines = rep.splitlines()
     assert lines[0].startswith("# ") and lines[2] == doc["summary"]
-    body = "\n".join(lines[3:])
+    body = "\n".join(lines[3:]).split("## Figures")[0]  # the claims and the tables
     numbers = re.findall(r"[-+]?\d+(?:\.\d+)?(?:e[-+]\d+)?", doc["summary"])
     assert len(numbers) > 10
     for x in numbers:

@@ -6,7 +6,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from ecu_emulator.report.paper_claims import CASES, Status, Verdict, fmt, survival
+from ecu_emulator.report.paper_claims import CASES, OUTSIDE, Status, Verdict, fmt, survival
 from ecu_emulator.report.paper_tables import (
     CTL,
     OBS,
@@ -95,7 +95,8 @@ def _case_sentence(loop: dict[str, Any], case: str, vs: list[Verdict]) -> str:
         parts.append(
             f"The {label} step drives a chamber pressure below zero "
             f"(down to {fmt(num(low.get('min_pressure_Pa')))} Pa) "
-            f"in {who}: outside the model's validity, not scored" + ("." if parts else f"; {statuses(vs)}.")
+            f"in {who}: outside the model's validity, not scored"
+            + ("." if parts or all(v.status == OUTSIDE for v in vs) else f"; {statuses(vs)}.")
         )
     return " ".join(parts)
 

@@ -57,13 +57,22 @@ TABLE_KEYS = {
     "table3": ("rmse_e1_m", "max_e1_m", "rmse_e4", "max_e4"),
     "table4": ("rmse_xi1_m", "iae_xi1", "std_u_A", "iae_u"),
 }
-# the companion tables show the original's metrics and what a force step needs beside them
+# the companion tables show the original's metrics, and the observer's also the errors a force step moves
 BIS_KEYS = {
-    "table2bis": (*TABLE_KEYS["table2"], "rmse_e4", "rmse_xi1_m", "w_max", "w_above_min_frac"),
-    "table4bis": (*TABLE_KEYS["table4"], "w_max"),
+    "table2bis": (*TABLE_KEYS["table2"], "rmse_e4", "rmse_xi1_m"),
+    "table4bis": TABLE_KEYS["table4"],
 }
-# rows under every table: the constraint, the oscillation at the hydraulic mode, the validity
-CHECK_ROWS = ("violations", "min_margin_m", "max_abs_xi1_m", "hf_frac", "min_pressure_Pa")
+# rows under every table: the constraint, the oscillation at the hydraulic mode, the observer's
+# bandwidth (PABESO's adaptation), the validity
+CHECK_ROWS = (
+    "violations",
+    "min_margin_m",
+    "max_abs_xi1_m",
+    "hf_frac",
+    "w_max",
+    "w_above_min_frac",
+    "min_pressure_Pa",
+)
 BUS_ROWS = ("degraded_s", "fault_s")
 COMMON = (
     "rmse_xi1_m",
