@@ -15,6 +15,7 @@ from ecu_emulator.cli.args import OutputDirError
 from ecu_emulator.config import ConfigError
 from ecu_emulator.ecu.factory import SilUnsupportedError
 from ecu_emulator.ecu.sil.build import FirmwareBuildError
+from ecu_emulator.report.paper import PaperOptionError
 from ecu_emulator.scenario import ScenarioError
 
 SUBCOMMANDS = (run, replay, paper, firmware, plant, ecu)
@@ -47,6 +48,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         SilUnsupportedError,
         LogReadError,
         OutputDirError,
+        PaperOptionError,
     ) as exc:
         print(f"aseha: error: {exc}", file=sys.stderr)
         return 2
