@@ -56,3 +56,22 @@ def test_run_realtime_cli_reports_latency_and_deadline_misses(remote_channel: st
     assert s["violations"] == 0 and s["realtime"]["latency_us"]["n"] > 0
     assert set(s["realtime"]["deadline_misses"]) == {"plant", "ecu"}
     assert (tmp_path / "trace.csv").is_file() and (tmp_path / "metrics.json").is_file()
+
+
+def test_ctrl_c_ends_a_node_with_its_counters(remote_channel: str) -> None:
+    """SIGINT (Ctrl-C) mid-run: the plant stops, prints its counters and exits 0."""
+    import signal
+    import time
+
+    p = subprocess.Popen(
+        [sys.executable, "-m", "ecu_emulator.cli", "plant", "--interface", "remote", "--channel", remote_channel,
+         "--duration", "30", "--json"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    time.sleep(6.0)  # start-up (imports, bus), the next whole second, then a few seconds of sampling
+    p.send_signal(signal.SIGINT)
+    out, err = p.communicate(timeout=60)
+    assert p.returncode == 0, err
+    s = json.loads(out.strip().splitlines()[-1])
+    assert 0 < s["samples"] < 30_000 and s["frames"]["tx"] == s["samples"]
+    assert "Traceback" not in err

@@ -55,4 +55,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except FirmwareBuildError as exc:  # includes MissingToolError (names the tool)
         print(f"aseha: error: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print("aseha: interrupted", file=sys.stderr)
+        return 130
     return rc

@@ -65,18 +65,19 @@ def run_ecu(
     layer = make_can_layer(backend)
     bus = open_bus(interface, channel)
     latency: list[int] = []
+    done = threading.Event()  # set once the command of the plant's last slot is sent (or Ctrl-C)
     try:
         try:
             ep = epoch() if epoch is not None else _epoch_from_first_sample(bus, stop)
-        except KeyboardInterrupt:
+        except KeyboardInterrupt:  # Ctrl-C before the first sample: the (empty) counters
             ep = realtime_us()
+            done.set()
         if epoch is not None:
             check_not_past(ep, "the ECU")
         sched = WallScheduler(ep, slowdown)
         medium = WallMedium(bus, sched)
 
         n = round(sc.duration / ps.ecu.T)
-        done = threading.Event()  # set once the command of the plant's last slot is sent
 
         def on_output(t_us: int, out: EcuOutput, sample_us: int) -> None:
             if medium.current is not None and medium.current.arbitration_id == _SENSORS:
