@@ -17,9 +17,10 @@ FW        := ../..
 OUT       := $(FW)/build/cortex-m4
 OPT       ?= O2
 SRCS      := $(sort $(wildcard $(FW)/src/*.c) $(wildcard $(FW)/generated/*.c))
-HDRS      := $(sort $(wildcard $(FW)/src/*.h $(FW)/generated/*.h *.h app/*.h))
+COMMON    := ../common
+HDRS      := $(sort $(wildcard $(FW)/src/*.h $(FW)/generated/*.h *.h app/*.h $(COMMON)/*.h))
 WARN      := -std=c99 -Wall -Wextra -Werror -pedantic -Wconversion -Wsign-conversion
-CPPFLAGS  := -I$(FW)/src -I$(FW)/generated -I. -Iapp
+CPPFLAGS  := -I$(FW)/src -I$(FW)/generated -I. -Iapp -I$(COMMON)
 
 CC        ?= cc
 HOST_DIR  := $(OUT)/host
@@ -67,20 +68,25 @@ $(M4_DIR)/app/%.o: app/%.c $(HDRS)
 	@mkdir -p $(@D)
 	$(ARM_CC) $(CPPFLAGS) $(M4_CFLAGS) -c $< -o $@
 
+# the target-independent task glue shared with targets/linux (../common/ecu_task.[ch])
+$(M4_DIR)/common/%.o: $(COMMON)/%.c $(HDRS)
+	@mkdir -p $(@D)
+	$(ARM_CC) $(CPPFLAGS) $(M4_CFLAGS) -c $< -o $@
+
 $(M4_DIR)/pil_replay.elf: $(M4_DIR)/replay.o $(RT_M4_OBJS) $(FW_M4_OBJS) mps2_an386.ld
 	$(ARM_CC) $(M4_LDFLAGS) -Wl,-Map=$(@:.elf=.map) $(filter %.o,$^) $(M4_LIBS) -o $@
 
 $(M4_DIR)/pil_bench.elf: $(M4_DIR)/bench.o $(RT_M4_OBJS) $(FW_M4_OBJS) mps2_an386.ld
 	$(ARM_CC) $(M4_LDFLAGS) -Wl,-Map=$(@:.elf=.map) $(filter %.o,$^) $(M4_LIBS) -o $@
 
-APP_OBJS := $(M4_DIR)/app/ecu_task.o $(M4_DIR)/app/can_drv_file.o $(M4_DIR)/app/main.o
+APP_OBJS := $(M4_DIR)/common/ecu_task.o $(M4_DIR)/app/can_drv_file.o $(M4_DIR)/app/main.o
 
 $(M4_DIR)/pil_app.elf: $(APP_OBJS) $(RT_M4_OBJS) $(FW_M4_OBJS) mps2_an386.ld
 	$(ARM_CC) $(M4_LDFLAGS) -Wl,-Map=$(@:.elf=.map) $(filter %.o,$^) $(M4_LIBS) -o $@
 
-# The ECU task alone: the application's task module (app/ecu_task.c) and what it reaches in the
+# The ECU task alone: the application's task module (../common/ecu_task.c) and what it reaches in the
 # firmware, linked with --gc-sections from its entry points (no startup, no I/O, no harness).
-$(M4_DIR)/task_only.elf: $(M4_DIR)/app/ecu_task.o $(FW_M4_OBJS)
+$(M4_DIR)/task_only.elf: $(M4_DIR)/common/ecu_task.o $(FW_M4_OBJS)
 	$(ARM_CC) $(M4_ARCH) -nostartfiles --specs=nano.specs -Wl,--gc-sections -Wl,--entry=ecu_task_init \
 	    -Wl,-u,ecu_task_rx -Wl,-u,ecu_task_timer -Wl,-u,ecu_task_deadline -Wl,-u,ecu_task_init \
 	    -Wl,-Map=$(@:.elf=.map) $(filter %.o,$^) $(M4_LIBS) -o $@

@@ -30,7 +30,8 @@
  * value): xi1 20 nm, z4 0.004 m/s^3, w_opt 1/16 rad/s, k 0.2 um (0 in FAULT).
  *
  * Concurrency: ecu_task_rx() and ecu_task_timer() must not preempt each other (the receive and
- * the timer interrupt at the same priority, as app/main.c configures them).
+ * the timer interrupt at the same priority, as cortex-m4/app/main.c configures them; one thread
+ * calls both in linux/main.c).
  *
  * Scaling and overflow behaviour: times and slots are uint32 modulo 2^32 (differences are taken
  * modulo 2^32 and must stay below 2^31 us); counters saturate at UINT32_MAX.
