@@ -188,6 +188,16 @@ pil:
 pil-size:
 	$(MAKE) -C targets/cortex-m4 size
 
+# ---- Linux virtual ECU: SocketCAN, real time (targets/linux, README.md there) --------------
+#   make linux      build/linux/aseha-ecu-linux               host gcc, -O2
+#   make linux-san  build/linux/aseha-ecu-linux{,-fd}-san     ASan + UBSan; -fd: the test driver
+.PHONY: linux linux-san
+linux:
+	$(MAKE) -C targets/linux all
+
+linux-san:
+	$(MAKE) -C targets/linux san
+
 # ---- fuzzing: libFuzzer harness (fuzz/, README.md there) ------------------------------------
 #   make fuzz FUZZ_SECONDS=N   build and fuzz for N s (default 60), corpus in build/fuzz/corpus;
 #                              FUZZ_RUNS=M stops after M executions, FUZZ_ARGS=... more options
