@@ -26,7 +26,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from conftest import C_WARN, c_compiler, makefile_flags, require_tool
+from conftest import C_WARN, c_compiler, makefile_flags, missing, require_tool
 
 from ecu_emulator.canbus import codec
 
@@ -156,7 +156,7 @@ def _sensors(k: int, T: float) -> bytes:
     return codec.encode_plant_sensors(x, 9.0e6, 4.5e6, (k + 1) % 16)
 
 
-def _pace(start_s: float, schedule: list[Sent], send: Callable[[int, bytes], None]) -> None:
+def _pace(start_s: float, schedule: list[Sent], send: Callable[[int, bytes], object]) -> None:
     for offset, frame_id, data in schedule:
         delay = start_s + offset - time.time()
         if delay > 0:
@@ -216,11 +216,12 @@ def _run_fd(
     return EcuRun(json.loads(out), received, err, proc.returncode, start_s)
 
 
-def _check_transmissions(run: EcuRun) -> list[codec.ValveCommandFrame]:
+def _check_transmissions(run: EcuRun, *, modes_exact: bool = True) -> list[codec.ValveCommandFrame]:
     """What holds for every run: every frame the ECU sent passes the E2E checks in sequence, one
     ValveCommand per release and an EcuStatus1/2 pair every 10th, each command names the slot
     after the previous one's (SensorCounter + 1 mod 16), and exactly the bridged releases are not
-    in RUN. Returns the decoded ValveCommands."""
+    in RUN (``modes_exact``; else at least those: a sender that stalls for 20 slots puts the ECU
+    in FAULT, which takes 20 samples to leave). Returns the decoded ValveCommands."""
     r = run.result
     receivers = {i: codec.E2EReceiver(codec.message(i).name) for i in (VALVE_ID, STATUS1_ID, STATUS2_ID)}
     cmds: list[codec.ValveCommandFrame] = []
@@ -237,7 +238,8 @@ def _check_transmissions(run: EcuRun) -> list[codec.ValveCommandFrame]:
     assert n[STATUS1_ID] == n[STATUS2_ID] == (r["releases"] + STATUS_EVERY - 1) // STATUS_EVERY
     for a, b in itertools.pairwise(cmds):
         assert b.sensor_counter == (a.sensor_counter + 1) % 16
-    assert sum(c.mode != codec.EcuMode.RUN for c in cmds) == r["bridged"]
+    not_run = sum(c.mode != codec.EcuMode.RUN for c in cmds)
+    assert not_run == r["bridged"] if modes_exact else not_run >= r["bridged"]
     assert r["final_mode"] == cmds[-1].mode.name
     # latency: every release with a sample, one ValveCommand each; execution: every release
     assert r["latency_us"]["n"] == r["releases"] - r["bridged"]
@@ -330,3 +332,114 @@ def test_duration_and_config_file(build: Path, tmp_path: Path) -> None:
     r = run.result
     assert r["stop"] == "duration" and r["elapsed_s"] >= 0.3 and r["period_us"] == 2000
     assert r["releases"] == 0 and r["epoch_us"] is None and run.received == []
+
+
+def test_reference_is_the_python_benchs(tmp_path: Path) -> None:
+    """ref_sine.c gives, slot for slot, the quantized reference the Python ECU computes with
+    (bench/common.py reference() at t = k T, sil/task.py q()), bit for bit."""
+    from ecu_emulator.bench.common import reference
+    from ecu_emulator.ecu.sil.task import Q_A, Q_J, Q_V, Q_X, q
+    from ecu_emulator.scenario import load_scenario
+
+    cc = c_compiler()
+    prog = tmp_path / "ref.c"
+    prog.write_text(
+        '#include <stdio.h>\n#include "ref_sine.h"\n'
+        "int main(void) { ref_sine_t r = {0.05, 0.5, 1000U}; ecu_task_ref_t o; unsigned k;\n"
+        "  for (k = 0U; k < 4000U; k += 7U) { ref_sine_at(&r, k, &o);\n"
+        '    printf("%u %d %d %d %d\\n", k, o.x_d, o.v_d, o.a_d, o.j_d); } return 0; }\n'
+    )
+    exe = tmp_path / "ref"
+    inc = [f"-I{FW / d}" for d in ("src", "generated", "targets/common", "targets/linux")]
+    subprocess.run(
+        [cc, *C_WARN, "-D_GNU_SOURCE", *inc, str(prog), str(LINUX_DIR / "ref_sine.c"), "-lm", "-o", str(exe)],
+        check=True,
+        capture_output=True,
+    )
+    lines = subprocess.run([str(exe)], check=True, capture_output=True, text=True).stdout.splitlines()
+    sc = replace(load_scenario("step"), ref_amplitude=0.05, ref_freq_hz=0.5)
+    assert len(lines) == 572
+    for line in lines:
+        k, *got = (int(w) for w in line.split())
+        ref = reference(sc, (k * 1000) * 1e-6)
+        assert got == [q(ref.x, Q_X), q(ref.v, Q_V), q(ref.a, Q_A), q(ref.j, Q_J)], k
+
+
+# --------------------------------------------------------------------------------------------
+# on vcan0 (make test-vcan: in the VM of tools/vm/)
+# --------------------------------------------------------------------------------------------
+VCAN_T_S = 3e-3  # a period the TCG guest holds with a Python sender (about 15-30x slower there)
+VCAN_FRAMES = 300
+
+
+@pytest.mark.vcan
+def test_c_ecu_on_vcan0(build: Path, tmp_path: Path) -> None:
+    """The SocketCAN build on vcan0: PlantSensors from a python-can sender, a foreign frame and
+    a bad CRC in between; the ECU's frames read back from vcan0 pass the same checks as above."""
+    import can
+
+    if not Path(f"/sys/class/net/{IFACE}").exists():
+        missing(f"no {IFACE} here: run `make test-vcan` (a VM with SocketCAN) or `sudo tools/vcan-up.sh`")
+    cfg = tmp_path / "t3ms.bin"
+    cfg.write_bytes(_config_bytes(VCAN_T_S))
+    ecu_ids = (VALVE_ID, STATUS1_ID, STATUS2_ID)
+    tx = can.Bus(interface="socketcan", channel=IFACE)
+    rx = can.Bus(
+        interface="socketcan",
+        channel=IFACE,
+        can_filters=[{"can_id": i, "can_mask": 0x7FF, "extended": False} for i in ecu_ids],
+    )
+    received: list[tuple[int, bytes]] = []
+    done = threading.Event()
+
+    def reader() -> None:
+        while not done.is_set():
+            m = rx.recv(timeout=0.1)
+            if m is not None:
+                received.append((m.arbitration_id, bytes(m.data)))
+
+    th = threading.Thread(target=reader, daemon=True)
+    th.start()
+    proc = subprocess.Popen(
+        [str(build / "aseha-ecu-linux"), "-i", IFACE, "-c", str(cfg)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        start = float(math.ceil(time.time() + 1.0))
+        frames: list[Sent] = []
+        for k in range(VCAN_FRAMES):
+            frames.append((k * VCAN_T_S + 2e-4, SENSORS_ID, _sensors(k, VCAN_T_S)))
+            if k == 100:
+                frames.append((k * VCAN_T_S + 1e-3, FOREIGN_ID, b"\x01\x02\x03"))
+            if k == 200:
+                forged = codec.encode_plant_sensors(0.09, 9.0e6, 4.5e6, (k + 2) % 16)
+                frames.append((k * VCAN_T_S + 1e-3, SENSORS_ID, bytes([forged[0] ^ 0x5A]) + forged[1:]))
+
+        def send(frame_id: int, data: bytes) -> None:
+            tx.send(can.Message(arbitration_id=frame_id, data=data, is_extended_id=False))
+
+        _pace(start, frames, send)
+        time.sleep(0.2)
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=300)
+        time.sleep(0.2)  # the reader drains what vcan0 still holds
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+        done.set()
+        th.join(timeout=10)
+        tx.shutdown()
+        rx.shutdown()
+    assert proc.returncode == 0, err
+    run = EcuRun(json.loads(out), received, err, 0, start)
+    r = run.result
+    assert r["epoch_us"] == round(start * 1e6) and r["period_us"] == 3000
+    assert r["rx_frames"] == len(frames), "every frame on vcan0 reached the ECU, its own excepted"
+    c = r["counters"]
+    assert (c["unknown_id"], c["crc_error"], c["repeated"], c["wrong_sequence"]) == (1, 1, 0, 0)
+    assert r["releases"] - r["bridged"] == VCAN_FRAMES - r["late"]
+    cmds = _check_transmissions(run, modes_exact=False)
+    assert cmds[0].mode == codec.EcuMode.RUN
