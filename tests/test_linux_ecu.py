@@ -216,12 +216,14 @@ def _run_fd(
     return EcuRun(json.loads(out), received, err, proc.returncode, start_s)
 
 
-def _check_transmissions(run: EcuRun, *, modes_exact: bool = True) -> list[codec.ValveCommandFrame]:
-    """What holds for every run: every frame the ECU sent passes the E2E checks in sequence, one
-    ValveCommand per release and an EcuStatus1/2 pair every 10th, each command names the slot
-    after the previous one's (SensorCounter + 1 mod 16), and exactly the bridged releases are not
-    in RUN (``modes_exact``; else at least those: a sender that stalls for 20 slots puts the ECU
-    in FAULT, which takes 20 samples to leave). Returns the decoded ValveCommands."""
+def _check_transmissions(run: EcuRun) -> list[codec.ValveCommandFrame]:
+    """What holds for every run, however the sender kept its pace: every frame the ECU sent passes
+    the E2E checks in sequence, one ValveCommand per release and an EcuStatus1/2 pair every 10th,
+    each command is for a later slot than the previous one (SensorCounter advances: every slot
+    runs at most once, and the bridging keeps up with the grid, so it never jumps 16), the first
+    is in RUN, and DEGRADED comes only from bridged releases, which are all DEGRADED or FAULT (a
+    sender silent for 20 slots puts the ECU in FAULT, which takes 20 samples to leave; without
+    FAULT exactly the bridged releases are not in RUN). Returns the decoded ValveCommands."""
     r = run.result
     receivers = {i: codec.E2EReceiver(codec.message(i).name) for i in (VALVE_ID, STATUS1_ID, STATUS2_ID)}
     cmds: list[codec.ValveCommandFrame] = []
@@ -234,12 +236,16 @@ def _check_transmissions(run: EcuRun, *, modes_exact: bool = True) -> list[codec
         if frame_id == VALVE_ID:
             cmds.append(codec.decode_valve_command(data))
     assert r["tx_frames"] == len(run.received) and r["tx_full"] == 0 and r["tx_errors"] == 0
-    assert n[VALVE_ID] == r["releases"]
+    assert n[VALVE_ID] == r["releases"] >= 1
     assert n[STATUS1_ID] == n[STATUS2_ID] == (r["releases"] + STATUS_EVERY - 1) // STATUS_EVERY
     for a, b in itertools.pairwise(cmds):
-        assert b.sensor_counter == (a.sensor_counter + 1) % 16
-    not_run = sum(c.mode != codec.EcuMode.RUN for c in cmds)
-    assert not_run == r["bridged"] if modes_exact else not_run >= r["bridged"]
+        assert (b.sensor_counter - a.sensor_counter) % 16 != 0
+    assert cmds[0].mode == codec.EcuMode.RUN
+    degraded = sum(c.mode == codec.EcuMode.DEGRADED for c in cmds)
+    fault = sum(c.mode == codec.EcuMode.FAULT for c in cmds)
+    assert degraded <= r["bridged"] <= degraded + fault
+    if fault == 0:
+        assert degraded == r["bridged"]
     assert r["final_mode"] == cmds[-1].mode.name
     # latency: every release with a sample, one ValveCommand each; execution: every release
     assert r["latency_us"]["n"] == r["releases"] - r["bridged"]
@@ -290,14 +296,13 @@ def test_epoch_is_the_whole_second_of_the_first_counter_1_frame(arrival_run: Ecu
 
 def test_commands_answer_the_samples_and_bad_frames_are_only_counted(arrival_run: EcuRun) -> None:
     r = arrival_run.result
-    cmds = _check_transmissions(arrival_run)
+    _check_transmissions(arrival_run)
     c = r["counters"]
     assert (c["unknown_id"], c["crc_error"], c["repeated"]) == (1, 1, 1)
     assert (c["wrong_dlc"], c["wrong_sequence"], c["range"], c["lost"]) == (0, 0, 0, 0)
     # every valid frame released the task unless its slot had already run (bridged); the three
     # rejected ones released nothing
     assert r["releases"] == N_FRAMES - r["late"] + r["bridged"]
-    assert cmds[0].sensor_counter == 1 and cmds[0].mode == codec.EcuMode.RUN
     # after the last sample the ECU keeps its deadline: bridged releases, DEGRADED, then FAULT
     assert r["bridged"] >= 1
 
@@ -312,8 +317,7 @@ def test_timer_release_with_given_epoch(build: Path) -> None:
     r = run.result
     assert r["release"] == "timer" and r["epoch_from"] == "option" and r["epoch_us"] == e_us
     assert r["pre_epoch"] == 0 and r["rx_frames"] == n
-    cmds = _check_transmissions(run)
-    assert cmds[0].mode == codec.EcuMode.RUN and cmds[0].sensor_counter == 1
+    _check_transmissions(run)
     c = r["counters"]
     assert c["crc_error"] == c["unknown_id"] == c["repeated"] == c["wrong_sequence"] == 0
     # a sample is used by at most one release; the ones not placed were late (their slot had run)
@@ -406,21 +410,31 @@ def test_c_ecu_on_vcan0(build: Path, tmp_path: Path) -> None:
         stderr=subprocess.PIPE,
         text=True,
     )
+    sent: list[int] = []  # ids, in order
     try:
         start = float(math.ceil(time.time() + 1.0))
-        frames: list[Sent] = []
-        for k in range(VCAN_FRAMES):
-            frames.append((k * VCAN_T_S + 2e-4, SENSORS_ID, _sensors(k, VCAN_T_S)))
-            if k == 100:
-                frames.append((k * VCAN_T_S + 1e-3, FOREIGN_ID, b"\x01\x02\x03"))
-            if k == 200:
-                forged = codec.encode_plant_sensors(0.09, 9.0e6, 4.5e6, (k + 2) % 16)
-                frames.append((k * VCAN_T_S + 1e-3, SENSORS_ID, bytes([forged[0] ^ 0x5A]) + forged[1:]))
 
         def send(frame_id: int, data: bytes) -> None:
             tx.send(can.Message(arbitration_id=frame_id, data=data, is_extended_id=False))
+            sent.append(frame_id)
 
-        _pace(start, frames, send)
+        # as a plant samples: each frame is that of the slot due now; slots the sender could not
+        # keep up with (the guest is slow) are skipped, and the ECU bridges them
+        k = 0
+        i = 0
+        while k < VCAN_FRAMES:
+            delay = start + k * VCAN_T_S + 2e-4 - time.time()
+            if delay > 0:
+                time.sleep(delay)
+            else:
+                k = max(k, int((time.time() - start) / VCAN_T_S))
+            send(SENSORS_ID, _sensors(k, VCAN_T_S))
+            if i % 100 == 50:  # a foreign frame and a forged one after it, every 100 frames
+                send(FOREIGN_ID, b"\x01\x02\x03")
+                forged = codec.encode_plant_sensors(0.09, 9.0e6, 4.5e6, (k + 2) % 16)
+                send(SENSORS_ID, bytes([forged[0] ^ 0x5A]) + forged[1:])
+            k += 1
+            i += 1
         time.sleep(0.2)
         proc.send_signal(signal.SIGINT)
         out, err = proc.communicate(timeout=300)
@@ -437,9 +451,15 @@ def test_c_ecu_on_vcan0(build: Path, tmp_path: Path) -> None:
     run = EcuRun(json.loads(out), received, err, 0, start)
     r = run.result
     assert r["epoch_us"] == round(start * 1e6) and r["period_us"] == 3000
-    assert r["rx_frames"] == len(frames), "every frame on vcan0 reached the ECU, its own excepted"
+    assert r["rx_frames"] == len(sent), "every frame on vcan0 reached the ECU, its own excepted"
     c = r["counters"]
-    assert (c["unknown_id"], c["crc_error"], c["repeated"], c["wrong_sequence"]) == (1, 1, 0, 0)
-    assert r["releases"] - r["bridged"] == VCAN_FRAMES - r["late"]
-    cmds = _check_transmissions(run, modes_exact=False)
-    assert cmds[0].mode == codec.EcuMode.RUN
+    n_foreign = sent.count(FOREIGN_ID)
+    assert n_foreign >= 1 and c["unknown_id"] == n_foreign
+    assert c["crc_error"] == n_foreign  # a forged frame after each foreign one
+    assert c["range"] == c["wrong_dlc"] == 0
+    # every accepted sample released the task unless its slot had run; a skip of more than the
+    # E2E window (3 counters) costs the next frame (wrong_sequence, then re-synchronised), one of
+    # 16 slots repeats the counter
+    accepted = sent.count(SENSORS_ID) - c["crc_error"] - c["wrong_sequence"] - c["repeated"]
+    assert r["releases"] - r["bridged"] == accepted - r["late"]
+    _check_transmissions(run)

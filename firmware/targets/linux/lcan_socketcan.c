@@ -43,8 +43,17 @@ int lcan_open(lcan_t *c, const char *iface, char *err, size_t errlen)
     }
     idx = if_nametoindex(iface);
     if (idx == 0U) {
-        (void)snprintf(err, errlen, "no CAN interface %s (%s); " HOW_TO_CREATE, iface,
-                       strerror(errno), iface, iface, iface);
+        const int why = errno;
+        const int probe = socket(PF_CAN, SOCK_RAW, CAN_RAW); /* loads can.ko if it exists */
+        const int no_can = (probe < 0) && (errno == EAFNOSUPPORT);
+        if (probe >= 0) {
+            (void)close(probe);
+        }
+        (void)snprintf(err, errlen, "no CAN interface %s (%s); " HOW_TO_CREATE "%s", iface,
+                       strerror(why), iface, iface, iface,
+                       (no_can != 0) ? "; but this kernel has no SocketCAN (CONFIG_CAN): run in "
+                                       "a VM that has it, tools/vm/run.sh"
+                                     : "");
         return fail(c, -1);
     }
     fd = socket(PF_CAN, SOCK_RAW, CAN_RAW);
