@@ -57,7 +57,7 @@ def one(spec: PairSpec) -> dict[str, Any]:
         ps = load_params(spec.params)
         if spec.period_us is not None:
             ps = dataclasses.replace(ps, ecu=dataclasses.replace(ps.ecu, T=spec.period_us * 1e-6))
-        c_cmd = c_ecu_command(sc, ps, spec.channel)
+        c_cmd = c_ecu_command(sc, ps, spec.channel, round(spec.slowdown))
     r = run_pair(spec, c_cmd)
     p, e = r["plant"], r["ecu"]
     return {

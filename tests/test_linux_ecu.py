@@ -326,6 +326,27 @@ def test_timer_release_with_given_epoch(build: Path) -> None:
     assert run.stderr == ""
 
 
+def test_slowdown_stretches_the_time_base(build: Path) -> None:
+    """-k 3: a bench period lasts 3 T of wall time. Samples sent 3 T apart are placed in their
+    slots and answered (a time base left at wall speed would place them 3 slots apart and bridge
+    the slots between), and the timer releases once per sample, not three times."""
+    k, n = 3, 60
+    start = time.time() + 0.3
+    e_us = round(start * 1e6)
+    frames = [(i * k * T_S + 2e-4, SENSORS_ID, _sensors(i, T_S)) for i in range(n)]
+    run = _run_fd(
+        build / "aseha-ecu-linux-fd-san", ["-r", "timer", "-e", str(e_us), "-k", str(k)], start, frames, linger_s=0.0
+    )
+    r = run.result
+    assert r["slowdown"] == k and r["rx_frames"] == n
+    cmds = [codec.decode_valve_command(d) for i, d in run.received if i == VALVE_ID]
+    used = r["releases"] - r["bridged"]
+    assert used >= n // 2 and r["releases"] <= n + 2
+    # each command answers a sample's slot: SensorCounter advances by one per release
+    steps = [(b.sensor_counter - a.sensor_counter) % 16 for a, b in itertools.pairwise(cmds)]
+    assert steps.count(1) >= len(steps) - 3
+
+
 def test_duration_and_config_file(build: Path, tmp_path: Path) -> None:
     """-d stops by itself; -c takes a configuration written through cffi (here T = 2 ms)."""
     cfg = tmp_path / "t2ms.bin"

@@ -412,3 +412,26 @@ def test_realtime_python_pair_on_vcan0_reports_latency_and_deadline_misses() -> 
     assert 0 < p["frames"]["applied"] <= e["releases"] and p["frames"]["rx"] == p["frames"]["applied"]
     assert e["latency_us"]["n"] > 0 and p["lateness_us"]["n"] >= n
     assert p["diverged"] is None and p["metrics"]["violations"] == 0
+
+
+def test_realtime_c_ecu_and_python_plant_on_vcan0() -> None:
+    """The C virtual ECU (firmware/targets/linux) as the ECU process: the same checks as the
+    Python pair, with its own counters."""
+    from ecu_emulator.config import load_params
+    from ecu_emulator.realtime.c_ecu import c_ecu_command
+    from ecu_emulator.realtime.pair import PairSpec, run_pair
+    from ecu_emulator.scenario import load_scenario
+
+    sc = dataclasses.replace(load_scenario("step"), duration=RT_DURATION_S)
+    k = round(RT_SLOWDOWN)
+    spec = PairSpec("socketcan", IFACE, duration=RT_DURATION_S, ecu="c", slowdown=k)
+    res = run_pair(spec, c_ecu_command(sc, load_params("default"), IFACE, k))
+    _report_rt("python plant + C ECU", res)
+    p, e = res["plant"], res["ecu"]
+    n = round(RT_DURATION_S * 1e6 / RT_PERIOD_US)
+    assert p["samples"] == n and p["frames"]["tx"] == n
+    assert e["rx_frames"] == n and e["slowdown"] == k
+    assert p["frames"]["rejected"] == 0 and e["counters"]["crc_error"] == 0
+    assert 0 < p["frames"]["applied"] <= e["releases"] and p["frames"]["rx"] == p["frames"]["applied"]
+    assert e["latency_us"]["n"] > 0 and p["lateness_us"]["n"] >= n
+    assert p["diverged"] is None and p["metrics"]["violations"] == 0

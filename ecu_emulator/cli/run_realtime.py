@@ -21,6 +21,8 @@ def _check(a: argparse.Namespace) -> None:
         raise ScenarioError(f"--realtime needs a bus two processes share: --bus socketcan or remote, not {a.bus}")
     if a.ecu == "c" and a.bus != "socketcan":
         raise ScenarioError("--ecu c runs on SocketCAN only (--bus socketcan --channel vcan0)")
+    if a.ecu == "c" and a.slowdown != round(a.slowdown):
+        raise ScenarioError(f"--ecu c takes a whole --slowdown (the C ECU's -k), not {a.slowdown}")
     if a.latency_ms or a.loss or a.sensor_dropout or a.no_delay_comp:
         raise ScenarioError("--latency-ms, --loss, --sensor-dropout and --no-delay-comp are virtual-time options")
 
@@ -49,7 +51,7 @@ def cmd_realtime(a: argparse.Namespace) -> int:
     if a.ecu == "c":
         from ecu_emulator.realtime.c_ecu import c_ecu_command
 
-        c_cmd = c_ecu_command(sc, ps, channel)
+        c_cmd = c_ecu_command(sc, ps, channel, round(a.slowdown))
     res = run_pair(spec, c_cmd)
     plant, ecu = res["plant"], res["ecu"]
     s: dict[str, Any] = {

@@ -13,6 +13,7 @@ from ecu_emulator.ecu.sil.build import FIRMWARE_DIR, FirmwareBuildError, run_mak
 from ecu_emulator.ecu.sil.ffi import load_firmware
 from ecu_emulator.ecu.sil.fw_config import build_config
 from ecu_emulator.ecu.sil.task import new_config
+from ecu_emulator.realtime.pair import START_LEAD_US
 from ecu_emulator.scenario import Scenario
 
 BINARY = FIRMWARE_DIR / "build" / "linux" / "aseha-ecu-linux"
@@ -32,8 +33,11 @@ def config_bytes(ps: ParamSet, observer: str = "PABESO", controller: str = "DBLF
     return bytes(fw.ffi.buffer(cfg))
 
 
-def c_ecu_command(sc: Scenario, ps: ParamSet, channel: str, workdir: Path | None = None) -> list[str]:
-    """``aseha-ecu-linux`` for this run (without ``-e``, which the pair adds)."""
+def c_ecu_command(
+    sc: Scenario, ps: ParamSet, channel: str, slowdown: int = 1, workdir: Path | None = None
+) -> list[str]:
+    """``aseha-ecu-linux`` for this run (without ``-e``, which the pair adds); ``slowdown`` as
+    ``aseha run --slowdown`` (an integer for the C program: ``-k``)."""
     exe = build_c_ecu()
     wd = workdir if workdir is not None else Path(tempfile.mkdtemp(prefix="aseha-c-ecu-"))
     cfg = wd / "aseha_config.bin"
@@ -43,7 +47,9 @@ def c_ecu_command(sc: Scenario, ps: ParamSet, channel: str, workdir: Path | None
         "-i",
         channel,
         "-d",
-        f"{sc.duration + TAIL_S:.6f}",
+        f"{(sc.duration + TAIL_S) * slowdown + START_LEAD_US * 1e-6 + 0.2:.6f}",  # -d counts from its start
+        "-k",
+        str(slowdown),
         "-c",
         str(cfg),
         "-A",

@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# `make test-vcan`: the vcan-marked tests (tests/test_vcan.py) on a real SocketCAN vcan0.
+# `make test-vcan`: the vcan-marked tests (tests/test_vcan.py, tests/test_linux_ecu.py) on a real
+# SocketCAN vcan0.
 #   - this host has vcan0 (tools/vcan-up.sh made it): run them here;
 #   - otherwise: run them inside the VM of tools/vm/run.sh (a kernel with CAN, vcan0 up).
 # If the VM cannot run (no qemu, no kernel): under CI=true that fails; elsewhere it is a skip,
@@ -9,14 +10,15 @@ cd "$(dirname "$0")/../.."
 COLOR=no
 [ -t 1 ] && COLOR=yes
 # --durations: each test's time in the guest (setup = the shared bench run), for docs/vm.md.
-PYTEST=(.venv/bin/pytest -q -m vcan --color="$COLOR" --durations=0 --durations-min=0.5 tests/test_vcan.py)
+PYTEST=(.venv/bin/pytest -q -m vcan --color="$COLOR" --durations=0 --durations-min=0.5 tests/test_vcan.py tests/test_linux_ecu.py)
 
 if [ -e /sys/class/net/vcan0 ] && [ "${ASEHA_VCAN_VM:-0}" != 1 ]; then
     exec "${PYTEST[@]}" "$@"
 fi
 
-# The SIL firmware library is built on the host (a compiler in the TCG guest is very slow).
-make -s -C firmware host >/dev/null
+# The SIL firmware library and the C virtual ECU are built on the host (a compiler in the TCG
+# guest is very slow).
+make -s -C firmware host linux linux-san >/dev/null
 
 set +e
 t0=$(date +%s)

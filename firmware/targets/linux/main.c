@@ -4,7 +4,7 @@
  * directory is target code: the main loop, the CAN driver (lcan.h) and the clock.
  *
  *   aseha-ecu-linux -i IFACE [-d SECONDS] [-e EPOCH_US] [-c CONFIG_FILE] [-A AMPLITUDE_M]
- *                   [-F FREQ_HZ] [-r arrival|timer]
+ *                   [-F FREQ_HZ] [-r arrival|timer] [-k SLOWDOWN]
  *
  *   -i IFACE    SocketCAN interface (e.g. vcan0): a CAN_RAW socket, no filter, kernel receive
  *               time stamps (SO_TIMESTAMPNS, CLOCK_REALTIME).  Missing, down or not CAN: one line
@@ -27,8 +27,13 @@
  *               receive time; a bridged release at the deadline 1.5 T after it, T after a
  *               bridged one) or "timer" (every T at T/2 after each sampling instant, the newest
  *               sample if any).
+ *   -k SLOWDOWN an integer K in 1..1000 (default 1): the bench runs K times slower than real
+ *               time, a bench microsecond lasting K wall microseconds (for a machine too slow
+ *               for the 1 kHz loop, e.g. an emulated guest; the plant must use the same K).
+ *               Lateness and latency stay in wall time; a late release is one more than K T/2
+ *               after its due instant.
  *
- * Time base of the task: t = (CLOCK_REALTIME us - EPOCH_US) modulo 2^32 (grid phase 0).  The
+ * Time base of the task: t = floor((CLOCK_REALTIME us - EPOCH_US) / K) modulo 2^32 (grid phase 0).  The
  * loop drains the socket (each frame to ecu_task_rx() at its receive stamp, after every
  * deadline before that stamp has fired: events in time order; a stamp earlier than the last
  * event, a frame that came in while a deadline fired, is taken as that event's time), fires the
@@ -68,7 +73,7 @@
 #define PROG "aseha-ecu-linux"
 #define USAGE                                                                                     \
     "usage: " PROG " -i IFACE [-d SECONDS] [-e EPOCH_US] [-c CONFIG_FILE] [-A AMPLITUDE_M] [-F " \
-    "FREQ_HZ] [-r arrival|timer]"
+    "FREQ_HZ] [-r arrival|timer] [-k SLOWDOWN]"
 #define EXIT_USAGE 2
 #define EXIT_BUS 1
 #define NS_PER_US 1000
@@ -89,6 +94,7 @@ typedef struct {
     double amplitude_m;
     double freq_hz;
     uint32_t release;
+    int64_t slowdown; /* K >= 1: a bench us lasts K wall us */
 } opts_t;
 
 typedef struct {
@@ -107,6 +113,7 @@ typedef struct {
     uint32_t period_us;
     int epoch_known;
     int64_t epoch_us;
+    int64_t slowdown; /* K >= 1: a bench us lasts K wall us */
     uint32_t last_event; /* task time of the last event (frame or deadline) */
     int have_event;
     txq_entry_t txq[TXQ_LEN];
@@ -150,17 +157,24 @@ static int32_t mdiff(uint32_t a, uint32_t b)
     return (d <= 0x7FFFFFFFU) ? (int32_t)d : (int32_t)(d - 0x80000000U) - 0x7FFFFFFF - 1;
 }
 
-/* CLOCK_REALTIME ns -> the task's time stamp (us since the epoch, modulo 2^32) */
+/* floor(n / d) for d > 0 (C99 division truncates toward zero) */
+static int64_t floor_div(int64_t n, int64_t d)
+{
+    const int64_t q = n / d;
+    return ((n % d) < 0) ? (q - 1) : q;
+}
+
+/* CLOCK_REALTIME ns -> the task's time stamp (bench us since the epoch, modulo 2^32) */
 static uint32_t task_time(const app_t *a, int64_t ns)
 {
-    return (uint32_t)(uint64_t)((ns / NS_PER_US) - a->epoch_us);
+    return (uint32_t)(uint64_t)floor_div((ns / NS_PER_US) - a->epoch_us, a->slowdown);
 }
 
 /* a task time stamp -> CLOCK_REALTIME ns, taking the one within 2^31 us of now_ns */
 static int64_t abs_ns(const app_t *a, uint32_t t, int64_t now_ns)
 {
     const int64_t now_us = now_ns / NS_PER_US;
-    return (now_us + (int64_t)mdiff(t, task_time(a, now_ns))) * NS_PER_US;
+    return (now_us + ((int64_t)mdiff(t, task_time(a, now_ns)) * a->slowdown)) * NS_PER_US;
 }
 
 /* ---- task I/O ------------------------------------------------------------------------------ */
@@ -241,7 +255,7 @@ static void fire_due(app_t *a, uint32_t limit, int strict)
         if (ran != 0) {
             hist_add(&a->exec, clock_ns(CLOCK_MONOTONIC) - t0);
             hist_add(&a->lateness, now - due);
-            if ((now - due) > ((int64_t)a->period_us * NS_PER_US / 2)) {
+            if ((now - due) > ((int64_t)a->period_us * NS_PER_US * a->slowdown / 2)) {
                 a->late_releases++;
             }
         }
@@ -332,8 +346,9 @@ static int parse_opts(int argc, char **argv, opts_t *o)
     o->amplitude_m = 0.05;
     o->freq_hz = 0.5;
     o->release = ECU_TASK_RELEASE_ARRIVAL;
+    o->slowdown = 1;
     opterr = 0;
-    while ((c = getopt(argc, argv, ":i:d:e:c:A:F:r:")) != -1) {
+    while ((c = getopt(argc, argv, ":i:d:e:c:A:F:r:k:")) != -1) {
         char opt[3] = {'-', (char)optopt, '\0'};
         switch (c) {
         case 'i':
@@ -356,6 +371,14 @@ static int parse_opts(int argc, char **argv, opts_t *o)
             break;
         case 'c':
             o->config = optarg;
+            break;
+        case 'k':
+            errno = 0;
+            o->slowdown = (int64_t)strtoll(optarg, &end, 10);
+            if ((errno != 0) || (end == optarg) || (*end != '\0') || (o->slowdown < 1) ||
+                (o->slowdown > 1000)) {
+                return usage_error("-k SLOWDOWN must be an integer in 1..1000, not", optarg);
+            }
             break;
         case 'A':
             if (parse_double(optarg, -1.0, 1.0, &o->amplitude_m) != 0) {
@@ -510,6 +533,7 @@ static void print_result(const app_t *a, const opts_t *o, double elapsed_s, cons
     print_hist("release_lateness_us", &a->lateness, 0);
     (void)printf("\"rt\":{\"mlock\":%s,\"sched_fifo\":%s},", (a->mlocked != 0) ? "true" : "false",
                  (a->sched_fifo != 0) ? "true" : "false");
+    (void)printf("\"slowdown\":%lld,", (long long)a->slowdown);
     (void)printf("\"release\":\"%s\",\"period_us\":%lu,\"epoch_us\":",
                  (o->release == ECU_TASK_RELEASE_TIMER) ? "timer" : "arrival",
                  (unsigned long)a->period_us);
@@ -624,6 +648,7 @@ int main(int argc, char **argv)
         a->epoch_known = 1;
     }
     a->period_us = (uint32_t)a->cfg.tim.T_us;
+    a->slowdown = o.slowdown;
     a->ref.amplitude_m = o.amplitude_m;
     a->ref.freq_hz = o.freq_hz;
     a->ref.period_us = a->period_us;
