@@ -26,8 +26,19 @@ options, sensors, initial state and seed. TOML layout (every key optional, defau
     position_noise = 0.0      # m
     pressure_resolution = 0.0 # Pa
     pressure_noise = 0.0      # Pa
+    [valve]
+    command_resolution = 0.0  # A: the valve driver applies round(u / q) q (0: the DBC's 1 nA)
+    [[fault]]                 # any number of these: CAN faults of the bench's bus (docs/fault-injection.md)
+    kind = "loss"             # see FAULT_KINDS: latency, jitter, loss, burst_loss, corruption, duplicate,
+                              # reorder, frozen_counter, skipped_counter, busoff, foreign, babble
+    stream = "PlantSensors"   # a DBC message (at its receiver), or a node ("ECU", "PLANT": every frame it
+                              # receives; busoff: the node is off the bus); none for foreign and babble
+    window = [1.0, 2.0]       # s, optional: the fault acts on frames that reach it in [t0, t1)
+    p = 0.05                  # the kind's parameters (FAULT_KINDS)
 
-A wrong or unknown field raises ``ScenarioError`` naming it.
+A wrong or unknown field raises ``ScenarioError`` naming it. The ``[[fault]]`` tables are checked
+here for their fields and value types and ranges; their stream names against the DBC when a bench
+builds them (``bench/fault_plan.py``), before the run starts.
 """
 
 from __future__ import annotations
@@ -45,6 +56,54 @@ from plant_sim.sensors import SensorSpec, SensorSuite
 
 class ScenarioError(ValueError):
     """A scenario that cannot be run; the message names the offending field."""
+
+
+FaultValue = float | int | bool | tuple[float, float]
+
+# Parameter types of the [[fault]] tables: (type, lo, hi); type: "prob" (a number in [0, 1]),
+# "num" (a number in [lo, hi]), "int" (a whole number in [lo, hi]), "bool", "pair" (two numbers
+# [a, b], lo <= a <= b <= hi), "ipair" (two whole numbers, likewise).
+_INF = math.inf
+_P = ("prob", 0.0, 1.0)
+FAULT_KINDS: dict[str, dict[str, tuple[str, float, float]]] = {
+    "latency": {"ms": ("num", 0.0, 1e4), "uniform_ms": ("pair", 0.0, 1e4), "sigma_ms": ("num", 0.0, 1e4)},
+    "jitter": {"ms": ("num", 0.0, 1e4), "uniform_ms": ("pair", 0.0, 1e4), "sigma_ms": ("num", 0.0, 1e4)},
+    "loss": {"p": _P},
+    "burst_loss": {"p_gb": _P, "p_bg": ("num", 1e-12, 1.0), "loss_good": _P, "loss_bad": _P},
+    "corruption": {"p": _P, "bits": ("int", 1, 3)},
+    "duplicate": {"p": _P},
+    "reorder": {"p": _P, "max_ms": ("num", 0.0, 1e6)},
+    "frozen_counter": {"p": _P, "recrc": ("bool", 0, 1)},
+    "skipped_counter": {"p": _P, "max_skip": ("int", 2, 15), "recrc": ("bool", 0, 1)},
+    "busoff": {},
+    "foreign": {"load": ("num", 1e-12, 1.0), "id_range": ("ipair", 0, 0x7FF)},
+    "babble": {"hz": ("num", 1e-12, 1e6), "id": ("int", 0, 0x7FF), "dlc": ("int", 0, 8)},
+}
+FAULT_REQUIRED: dict[str, tuple[str, ...]] = {
+    "loss": ("p",),
+    "burst_loss": ("p_gb", "p_bg"),
+    "corruption": ("p",),
+    "duplicate": ("p",),
+    "reorder": ("p",),
+    "skipped_counter": ("p",),
+    "foreign": ("load",),
+    "babble": ("hz",),
+}
+BUS_SOURCES = ("foreign", "babble")  # other nodes on the bus: no stream
+
+
+@dataclass(frozen=True, slots=True)
+class FaultSpec:
+    """One ``[[fault]]`` table: ``kind`` acting on ``stream`` ("" for the bus sources) in
+    ``window`` (s, ``None``: always) with ``params`` (sorted (name, value) pairs, FAULT_KINDS)."""
+
+    kind: str
+    stream: str = ""
+    window: tuple[float, float] | None = None
+    params: tuple[tuple[str, FaultValue], ...] = ()
+
+    def param(self, name: str, default: FaultValue | None = None) -> FaultValue | None:
+        return dict(self.params).get(name, default)
 
 
 @dataclass(frozen=True, slots=True)
@@ -71,6 +130,13 @@ class Scenario:
     disturbances: tuple[DisturbanceSpec, ...] = ()
     plant: PlantParams = field(default_factory=PlantParams)
     sensors: SensorSuite = field(default_factory=SensorSuite)
+    command_resolution: float = 0.0  # A, the valve driver's current resolution (0: as sent)
+    faults: tuple[FaultSpec, ...] = ()
+
+    def quantize_command(self, u: float) -> float:
+        """The valve current the driver applies for the commanded ``u``."""
+        q = self.command_resolution
+        return round(u / q) * q if q > 0.0 else u
 
     def build_disturbances(self) -> Disturbances:
         chans: dict[str, list[Profile]] = {"jerk": [], "force": []}
@@ -134,8 +200,81 @@ def _check_keys(where: str, data: dict[str, Any], known: set[str]) -> None:
             raise ScenarioError(f"{where}unknown field {k!r} (known: {', '.join(sorted(known))})")
 
 
+def _fault_value(where: str, v: Any, spec: tuple[str, float, float]) -> FaultValue:
+    kind, lo, hi = spec
+    if kind == "bool":
+        if not isinstance(v, bool):
+            raise ScenarioError(f"{where}: expected true or false, got {v!r}")
+        return v
+    if kind in ("pair", "ipair"):
+        if not isinstance(v, list) or len(v) != 2:
+            raise ScenarioError(f"{where}: expected a pair [a, b], got {v!r}")
+        a: float = _num(where, v[0], integer=kind == "ipair")
+        b: float = _num(where, v[1], integer=kind == "ipair")
+        if not lo <= a <= b <= hi:
+            raise ScenarioError(f"{where}: needs {lo:g} <= a <= b <= {hi:g}, got {v!r}")
+        return (a, b)
+    x: float = _num(where, v, integer=kind == "int")
+    if not lo <= x <= hi:
+        what = "a probability in [0, 1]" if kind == "prob" else f"in [{lo:g}, {hi:g}]"
+        raise ScenarioError(f"{where}: must be {what}, got {v!r}")
+    return x
+
+
+def fault_from_dict(i: int, d: Any) -> FaultSpec:
+    """One ``[[fault]]`` table (index ``i``, for the messages)."""
+    w = f"fault[{i}]"
+    if not isinstance(d, dict):
+        raise ScenarioError(f"{w}: must be a table")
+    kind = d.get("kind")
+    if kind not in FAULT_KINDS:
+        raise ScenarioError(f"{w}.kind: {kind!r} is not one of {', '.join(FAULT_KINDS)}")
+    params = FAULT_KINDS[kind]
+    _check_keys(f"{w} ({kind}): ", d, {"kind", "stream", "window", *params})
+    stream = d.get("stream", "")
+    if not isinstance(stream, str):
+        raise ScenarioError(f"{w}.stream: expected a message or node name, got {stream!r}")
+    if kind in BUS_SOURCES and stream not in ("", "bus"):
+        raise ScenarioError(f"{w}.stream: {kind} is another node on the bus, it takes no stream (got {stream!r})")
+    if kind not in BUS_SOURCES and not stream:
+        raise ScenarioError(f"{w}.stream: missing (a DBC message such as 'PlantSensors', or 'ECU' / 'PLANT')")
+    window = None
+    if "window" in d:
+        win = _fault_value(f"{w}.window", d["window"], ("pair", 0.0, _INF))
+        assert isinstance(win, tuple)
+        a, b = win
+        if not a < b:
+            raise ScenarioError(f"{w}.window: needs t0 < t1, got {d['window']!r}")
+        window = (float(a), float(b))
+    elif kind == "busoff":
+        raise ScenarioError(f"{w}.window: missing (busoff needs [t0, t1] in s)")
+    for req in FAULT_REQUIRED.get(kind, ()):
+        if req not in d:
+            raise ScenarioError(f"{w}.{req}: missing ({kind} needs {', '.join(FAULT_REQUIRED[kind])})")
+    vals = {k: _fault_value(f"{w}.{k}", v, params[k]) for k, v in d.items() if k in params}
+    if "uniform_ms" in vals and "sigma_ms" in vals:
+        raise ScenarioError(f"{w}: uniform_ms and sigma_ms exclude each other")
+    if kind == "jitter" and not ("uniform_ms" in vals or "sigma_ms" in vals):
+        raise ScenarioError(f"{w}: jitter needs uniform_ms = [a, b] or sigma_ms")
+    if kind == "latency" and not vals:
+        raise ScenarioError(f"{w}: latency needs ms, uniform_ms or sigma_ms")
+    return FaultSpec(kind, "" if stream == "bus" else stream, window, tuple(sorted(vals.items())))
+
+
 def scenario_from_dict(data: dict[str, Any], default_name: str = "custom") -> Scenario:
-    top = {"name", "duration", "seed", "start", "plant_substeps", "reference", "disturbance", "plant", "sensors"}
+    top = {
+        "name",
+        "duration",
+        "seed",
+        "start",
+        "plant_substeps",
+        "reference",
+        "disturbance",
+        "plant",
+        "sensors",
+        "valve",
+        "fault",
+    }
     _check_keys("", data, top)
     name = data.get("name", default_name)
     if not isinstance(name, str):
@@ -198,7 +337,20 @@ def scenario_from_dict(data: dict[str, Any], default_name: str = "custom") -> Sc
         SensorSpec(sv.get("position_resolution", 0.0), sv.get("position_noise", 0.0)),
         SensorSpec(sv.get("pressure_resolution", 0.0), sv.get("pressure_noise", 0.0)),
     )
-    return Scenario(name, duration, seed, start, substeps, amp, freq, tuple(dists), PlantParams(**pvals), suite)
+    valve = data.get("valve", {})
+    if not isinstance(valve, dict):
+        raise ScenarioError("valve: must be a table")
+    _check_keys("valve: ", valve, {"command_resolution"})
+    q_u = _num("valve.command_resolution", valve.get("command_resolution", 0.0))
+    if not 0.0 <= q_u <= 0.01:
+        raise ScenarioError(f"valve.command_resolution: must be in [0, 0.01] A, got {q_u}")
+    raw_faults = data.get("fault", [])
+    if not isinstance(raw_faults, list):
+        raise ScenarioError("fault: must be an array of tables ([[fault]])")
+    faults = tuple(fault_from_dict(i, d) for i, d in enumerate(raw_faults))
+    return Scenario(
+        name, duration, seed, start, substeps, amp, freq, tuple(dists), PlantParams(**pvals), suite, q_u, faults
+    )
 
 
 def load_scenario(spec: str) -> Scenario:

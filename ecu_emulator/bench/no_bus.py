@@ -64,7 +64,7 @@ def run_closed_loop(
         echo = Echo(k - 1, T_us) if k > 0 else None
         out = ecu.task(TaskInput(k, ref, k * T_us, meas, echo))
         try:
-            plant.advance(out.u, T, sub)
+            plant.advance(sc.quantize_command(out.u), T, sub)
         except PlantLimitError as exc:
             diverged = str(exc)
         # true state and true jerk-channel residual d_ext of eq. 6 (from the first RK4 stage)

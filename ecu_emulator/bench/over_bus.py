@@ -7,6 +7,12 @@ sampling and actuation) is ``BusOptions.timing``, a timing of the medium: ``exac
 length at the bitrate, the default), ``worst`` (worst-case stuffing) or ``ideal`` (frames arrive at
 the instant they are queued; isolates the DBC's quantization from the bus delay; the bus load is
 still that of the real frames at the bitrate).
+
+Faults: ``BusOptions`` (``latency_ms``: the medium's fixed per-stream latency; ``loss``,
+``sensor_dropout`` and ``ecu_rx_faults`` / ``plant_rx_faults``: ``canbus.faults`` keywords) and the
+scenario's ``[[fault]]`` tables (``bench/fault_plan.py``) make one fault pipeline per receiving
+node; foreign traffic and babbling idiots from either become one more node on the bus
+(``bench/foreign_node.py``) whose frames compete in the arbitration.
 """
 
 from __future__ import annotations
@@ -22,18 +28,20 @@ import numpy as np
 
 from ecu_emulator.bench.common import RunResult, initial_state, reference, true_d_ext
 from ecu_emulator.bench.ecu_node import EcuNode
+from ecu_emulator.bench.fault_plan import canonical_order, plan_faults, split_sources
+from ecu_emulator.bench.foreign_node import ForeignNode
 from ecu_emulator.bench.plant_node import HOLD_US, PlantNode
 from ecu_emulator.bench.trace_rows import new_row, set_ecu, to_trace
 from ecu_emulator.canbus import codec
 from ecu_emulator.canbus.buslog import log_path, open_writer
-from ecu_emulator.canbus.faults import FaultPipeline
+from ecu_emulator.canbus.faults import FaultConfigError, FaultModel, FaultPipeline, parse_fault_kwargs
 from ecu_emulator.canbus.vtime import CanMedium, Scheduler
 from ecu_emulator.config import ParamSet
 from ecu_emulator.ecu.factory import make_can_layer, make_ecu
 from ecu_emulator.ecu.interface import EcuOutput
 from ecu_emulator.options import LogFormat, Release, Timing
 from ecu_emulator.report.metrics import compute, mode_summary
-from ecu_emulator.scenario import Scenario
+from ecu_emulator.scenario import Scenario, ScenarioError
 from plant_sim.params import PlantParams
 from plant_sim.plant import Plant, PlantLimitError
 from plant_sim.sensors import Measurement, Sensors
@@ -73,6 +81,13 @@ def ecu_side_faults(o: BusOptions) -> dict[str, object]:
     return kw
 
 
+def _bus_models(kw: dict[str, object], what: str) -> list[FaultModel]:
+    try:
+        return parse_fault_kwargs(kw)
+    except FaultConfigError as exc:
+        raise ScenarioError(f"{what}: {exc}") from None
+
+
 def _stats(v: Sequence[float]) -> dict[str, float]:
     a = np.asarray(v, dtype=float)
     if a.size == 0:
@@ -90,6 +105,9 @@ def run_over_bus(
     progress: Callable[[float], None] | None = None,
 ) -> RunResult:
     o = opts or BusOptions()
+    plan = plan_faults(sc.faults, o.bitrate)  # a bad [[fault]] table fails here, before the run
+    ecu_stages, ecu_sources = split_sources(_bus_models(ecu_side_faults(o), "ECU-side faults"))
+    plant_stages, plant_sources = split_sources(_bus_models(dict(o.plant_rx_faults), "plant-side faults"))
     T_us = round(ps.ecu.T * 1e6)
     n = round(sc.duration / ps.ecu.T)
     sched = Scheduler()
@@ -136,9 +154,10 @@ def run_over_bus(
         max_step_s=ps.ecu.T / sc.plant_substeps,
         on_sample=on_sample,
         hold_us=o.plant_hold_us,
+        quantize_command=sc.quantize_command,
     )
     algo = make_ecu(backend, ps, observer, controller)
-    can_layer = make_can_layer(backend)
+    can_layer = make_can_layer(backend, 3 * T_us)  # stale after three periods without a sample
     enode = EcuNode(
         sched,
         medium,
@@ -159,11 +178,14 @@ def run_over_bus(
         if lat:
             for node in ("PLANT", "ECU"):
                 medium.set_latency(node, msg.frame_id, lat)
-    faults = ecu_side_faults(o)
-    if faults:
-        medium.set_faults("ECU", FaultPipeline.from_kwargs(faults, seed=sc.seed))
-    if o.plant_rx_faults:
-        medium.set_faults("PLANT", FaultPipeline.from_kwargs(o.plant_rx_faults, seed=sc.seed + 1))
+    ecu_models = canonical_order([*ecu_stages, *plan.rx["ECU"]])
+    if ecu_models:
+        medium.set_faults("ECU", FaultPipeline(ecu_models, seed=sc.seed))
+    plant_models = canonical_order([*plant_stages, *plan.rx["PLANT"]])
+    if plant_models:
+        medium.set_faults("PLANT", FaultPipeline(plant_models, seed=sc.seed + 1))
+    sources = [*ecu_sources, *plant_sources, *plan.sources]
+    foreign = ForeignNode(sched, medium, sources, seed=sc.seed + 2) if sources else None
     writer = None
     lpath: Path | None = None
     if o.log_dir is not None:
@@ -220,6 +242,8 @@ def run_over_bus(
         },
         "plant_failsafe": {"count": pc.failsafe, "time_s": pnode.failsafe_us * 1e-6},
     }
+    if foreign is not None:
+        extra["foreign"] = foreign.counters.as_dict()
     if progress is not None:
         progress(1.0)
     return RunResult(sc.name, algo.observer, algo.controller, ps.name, tr, m, diverged, backend, extra)

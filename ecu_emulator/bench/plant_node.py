@@ -60,6 +60,7 @@ class PlantNode:
         max_step_s: float = 5e-4,
         on_sample: Callable[[int, Measurement, float], None] | None = None,
         hold_us: int = HOLD_US,
+        quantize_command: Callable[[float], float] | None = None,
     ) -> None:
         self.sched, self.medium, self.plant, self.sensors = sched, medium, plant, sensors
         self.u = u0  # current applied valve command, A
@@ -71,6 +72,7 @@ class PlantNode:
         self.tx = codec.E2ESender(codec.PLANT_SENSORS)
         self.counters = PlantCounters()
         self.hold_us = hold_us
+        self.quantize_command = quantize_command  # the valve driver's current resolution (None: as sent)
         self.cmd_counter = 0  # SensorCounter of the command in effect (0: none yet)
         self.cmd_since_us: int | None = None  # when it took effect (None: none, or the fail-safe)
         self._hold_seq = 0
@@ -117,7 +119,8 @@ class PlantNode:
             return
         self.advance_to(t_us)
         if int(f.signals["mode"]) in _APPLY_MODES:
-            self.u = float(f.signals["u"])
+            u = float(f.signals["u"])
+            self.u = u if self.quantize_command is None else self.quantize_command(u)
         else:
             self.u = 0.0
         self.cmd_counter = int(f.signals["SensorCounter"])
