@@ -1,5 +1,5 @@
 """The ``aseha`` command line: the parser is assembled here from one module per subcommand
-(``run``, ``replay``, ``paper``, ``firmware``), each with its ``add_parser`` and its command."""
+(``run``, ``replay``, ``paper``, ``firmware``, ``sweep``), each with its ``add_parser`` and its command."""
 
 from __future__ import annotations
 
@@ -8,14 +8,16 @@ import sys
 from collections.abc import Sequence
 
 from ecu_emulator.canbus.buslog import LogReadError
+from ecu_emulator.canbus.faults import FaultConfigError
 from ecu_emulator.canbus.vtime import BusUnavailableError
-from ecu_emulator.cli import firmware, paper, replay, run
+from ecu_emulator.cli import firmware, paper, replay, run, sweep
 from ecu_emulator.config import ConfigError
 from ecu_emulator.ecu.factory import SilUnsupportedError
 from ecu_emulator.ecu.sil.build import FirmwareBuildError
 from ecu_emulator.scenario import ScenarioError
+from ecu_emulator.sweep.grid import GridError
 
-SUBCOMMANDS = (run, replay, paper, firmware)
+SUBCOMMANDS = (run, replay, paper, firmware, sweep)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -37,6 +39,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         FileNotFoundError,
         SilUnsupportedError,
         LogReadError,
+        GridError,
+        FaultConfigError,
     ) as exc:
         print(f"aseha: error: {exc}", file=sys.stderr)
         return 2
