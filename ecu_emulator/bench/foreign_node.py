@@ -4,11 +4,12 @@ like the bench's own (``Medium.transmit``), so they cost bus time and delay the 
 ECU's frames; every other node receives them.
 
 The node is a CAN controller with ``mailboxes`` transmit buffers: a generated frame is handed to
-the medium when a mailbox is free, else it waits in a software queue of ``queue_max`` frames (a
-full queue drops the new frame, counted). A mailbox frees when the frame has been on the bus: the
-node listens on a second port (``<name>/monitor``), which hears every frame on the bus, its own
-included, and matches its frames by id and payload. So a babbling idiot asked for more than the
-bus can carry keeps the bus saturated but builds no backlog that outlives its window.
+the medium when a mailbox is free, else it waits in a software queue of ``queue_max`` frames (0 by
+default; a full queue drops the new frame, counted). A mailbox frees when the frame has been on
+the bus: the node listens on a second port (``<name>/monitor``), which hears every frame on the
+bus, its own included, and matches its frames by id and payload. So a babbling idiot asked for
+more than the bus can carry keeps the bus saturated, and at most ``mailboxes + queue_max`` of its
+frames outlive its window.
 
 Foreign traffic never uses an id of the DBC (a frame drawn with one is not sent, and counted
 ``excluded``): on a real bus two senders of one id collide. A babbling idiot sends the id it is
@@ -57,7 +58,7 @@ class ForeignNode:
         seed: int = 0,
         name: str = NAME,
         mailboxes: int = 3,
-        queue_max: int = 64,
+        queue_max: int = 0,
         chunk_us: int = 10_000,
     ) -> None:
         if mailboxes < 1 or queue_max < 0 or chunk_us < 1:

@@ -60,8 +60,7 @@ def write_heatmaps(rows: Sequence[dict[str, Any]], out: Path) -> list[Path]:
         norm: Normalize = (
             TwoSlopeNorm(0.0, min(lo, -1e-12), max(hi, 1e-12)) if metric == "min_margin_m" else Normalize(lo, hi)
         )
-        cmap = plt.get_cmap(cmap_name).copy()
-        cmap.set_bad("0.8")
+        cmap = plt.get_cmap(cmap_name).with_extremes(bad="0.8")
         fig, axes = plt.subplots(
             len(facets),
             len(comps),

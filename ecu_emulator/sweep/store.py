@@ -42,9 +42,10 @@ class Store:
         return key in self.records
 
     def add(self, rec: dict[str, Any]) -> None:
-        rec = json_safe(rec)
+        line = json.dumps(json_safe(rec))  # key order kept: a reloaded record is the same record
         with self.path.open("a") as fh:
-            fh.write(json.dumps(rec, sort_keys=True) + "\n")
+            fh.write(line + "\n")
             fh.flush()
             os.fsync(fh.fileno())
-        self.records[rec["key"]] = rec
+        back = json.loads(line)
+        self.records[back["key"]] = back
