@@ -99,6 +99,8 @@ def cmd(a: argparse.Namespace) -> int:
     dropout = _dropout(a.sensor_dropout)
     if a.bus == "none" and (a.latency_ms or a.loss or dropout):
         raise ScenarioError("--latency-ms, --loss and --sensor-dropout need a bus (not --bus none)")
+    if a.bus == "none" and sc.faults:
+        raise ScenarioError(f"scenario {sc.name}: its [[fault]] tables need a bus (not --bus none)")
     # a bar on a terminal only (tqdm's disable=None), never with --json
     bar = tqdm(
         total=1.0,

@@ -61,7 +61,7 @@ def run_dask(points: Sequence[Point], on_done: OnDone, address: str | None, work
             n_workers=workers or default_workers(),
             threads_per_worker=1,
             processes=True,
-            dashboard_address=None,
+            dashboard_address=":0",
             silence_logs=logging.ERROR,
         )
         client = Client(cluster)  # type: ignore[no-untyped-call]
