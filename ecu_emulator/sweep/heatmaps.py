@@ -64,7 +64,7 @@ def write_heatmaps(rows: Sequence[dict[str, Any]], out: Path) -> list[Path]:
         fig, axes = plt.subplots(
             len(facets),
             len(comps),
-            figsize=(1.8 + 0.9 * len(lats) * len(comps), 1.2 + 0.55 * len(losses) * len(facets) + 0.6),
+            figsize=(2.2 + 0.62 * len(lats) * len(comps), 1.4 + 0.5 * len(losses) * len(facets)),
             squeeze=False,
         )
         for fi, facet in enumerate(facets):
