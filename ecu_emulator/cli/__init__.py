@@ -1,5 +1,6 @@
 """The ``aseha`` command line: the parser is assembled here from one module per subcommand
-(``run``, ``replay``, ``paper``, ``firmware``, ``plant``, ``ecu``), each with its ``add_parser`` and its command."""
+(``run``, ``replay``, ``paper``, ``firmware``, ``sweep``, ``plant``, ``ecu``), each with its
+``add_parser`` and its command."""
 
 from __future__ import annotations
 
@@ -9,16 +10,18 @@ from collections.abc import Sequence
 from typing import NoReturn
 
 from ecu_emulator.canbus.buslog import LogReadError
+from ecu_emulator.canbus.faults import FaultConfigError
 from ecu_emulator.canbus.vtime import BusUnavailableError
-from ecu_emulator.cli import ecu, firmware, paper, plant, replay, run
+from ecu_emulator.cli import ecu, firmware, paper, plant, replay, run, sweep
 from ecu_emulator.cli.args import OutputDirError
 from ecu_emulator.config import ConfigError
 from ecu_emulator.ecu.factory import SilUnsupportedError
 from ecu_emulator.ecu.sil.build import FirmwareBuildError
 from ecu_emulator.report.paper import PaperOptionError
 from ecu_emulator.scenario import ScenarioError
+from ecu_emulator.sweep.grid import GridError
 
-SUBCOMMANDS = (run, replay, paper, firmware, plant, ecu)
+SUBCOMMANDS = (run, replay, paper, firmware, sweep, plant, ecu)
 
 
 class OneLineParser(argparse.ArgumentParser):
@@ -49,6 +52,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         LogReadError,
         OutputDirError,
         PaperOptionError,
+        GridError,
+        FaultConfigError,
     ) as exc:
         print(f"aseha: error: {exc}", file=sys.stderr)
         return 2
