@@ -4,8 +4,8 @@
 Time is CLOCK_REALTIME microseconds since ``epoch_us`` (slot 0's sampling instant). An event is
 run at its instant or, when the process was late, as soon as it can; its action gets the instant
 it was due (the plant samples its model at that instant, the ECU keeps its grid), and how late
-it started is recorded. Between events the loop waits for frames on the medium, so a frame is
-handled when it arrives.
+it started is recorded. Between events the loop waits for frames on the medium; frames and events
+are handled in the order of their times.
 
 ``slowdown`` K >= 1 runs the bench K times slower than real time: a bench microsecond lasts K
 wall microseconds. A machine K times slower than the one the loop was designed for (an emulated
@@ -19,7 +19,7 @@ import heapq
 import itertools
 import threading
 import time
-from collections.abc import Callable
+from typing import Protocol
 
 from ecu_emulator.canbus.vtime import PRIO_TASK, Action, Scheduler
 
@@ -52,17 +52,22 @@ class WallScheduler(Scheduler):
         heapq.heappush(self._wheap, (t_us, prio, next(self._wseq), action))
 
     def run_until(self, t_end_us: int) -> None:  # the virtual-time entry point does not apply
-        raise TypeError("WallScheduler runs with run_wall(end, wait)")
+        raise TypeError("WallScheduler runs with run_wall(end, medium)")
 
-    def run_wall(
-        self, t_end_us: int, wait: Callable[[float], None], stop: threading.Event | None = None
-    ) -> None:
-        """Run the events due before ``t_end_us`` (until ``stop``); ``wait(timeout_s)`` waits for (and handles) at
-        most one frame, returning at its arrival or after the timeout."""
+    def run_wall(self, t_end_us: int, medium: FrameSource, stop: threading.Event | None = None) -> None:
+        """Run the events due before ``t_end_us`` and the frames ``medium`` receives, in the order
+        of their times (a frame received before an event's instant is handled before it, even
+        when the process got to both late), until ``stop``."""
         h = self._wheap
         while stop is None or not stop.is_set():
             now = self.clock_us()
-            if h and h[0][0] <= min(now, t_end_us - 1):  # every event due before the end runs
+            medium.drain()
+            te = h[0][0] if h and h[0][0] <= min(now, t_end_us - 1) else None
+            tf = medium.next_frame_us()
+            if tf is not None and (te is None or tf <= te):
+                medium.deliver_next()
+                continue
+            if te is not None:
                 t, prio, _, action = heapq.heappop(h)
                 self.now_us = now
                 if prio == PRIO_TASK:
@@ -73,4 +78,16 @@ class WallScheduler(Scheduler):
                 break
             nxt = h[0][0] if h else t_end_us
             self.now_us = now
-            wait(max(0, min(nxt, t_end_us) - now) * 1e-6 * self.slowdown)
+            medium.receive(max(0, min(nxt, t_end_us) - now) * 1e-6 * self.slowdown)
+
+
+class FrameSource(Protocol):
+    """What ``run_wall`` needs of the medium (``medium.WallMedium``)."""
+
+    def drain(self) -> None: ...
+
+    def receive(self, timeout_s: float) -> bool: ...
+
+    def next_frame_us(self) -> int | None: ...
+
+    def deliver_next(self) -> None: ...

@@ -105,7 +105,7 @@ def run_ecu(
 
             threading.Thread(target=relay, daemon=True).start()
         with contextlib.suppress(KeyboardInterrupt):
-            sched.run_wall(end, medium.wait, done)
+            sched.run_wall(end, medium, done)
     finally:
         bus.shutdown()
     late = sched.lateness_us

@@ -1,14 +1,15 @@
 """One real python-can bus as the ``Medium`` of the nodes of one process.
 
 ``transmit`` sends at once (the controller and the bus do the arbitration and the timing);
-``wait`` receives one frame and hands it to every attached node, with its receive time: the
-kernel's time stamp when the interface gives one on the same clock (SocketCAN), else the instant
-it was read. Nodes of the same process do not see each other's frames (the interfaces do not
-echo them), as on separate ECUs.
+received frames wait in an inbox with their receive time (the kernel's time stamp when the
+interface gives one on the same clock, SocketCAN; else the instant they were read) until the
+scheduler hands them, in time order with its events, to every attached node. Nodes of the same
+process do not see each other's frames (the interfaces do not echo them), as on separate ECUs.
 """
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass
 
 import can
@@ -31,6 +32,7 @@ class WallMedium:
         self.counters = WallCounters()
         self.current: can.Message | None = None  # the frame being handled, None between frames
         self.current_rx_us = 0  # its receive time, CLOCK_REALTIME us since the Unix epoch
+        self.inbox: deque[tuple[int, int, can.Message]] = deque()  # (bench us, rx us, frame), received
 
     def attach(self, node: str, on_frame: FrameHandler) -> None:
         self.handlers.append(on_frame)
@@ -44,15 +46,31 @@ class WallMedium:
             return
         self.counters.tx += 1
 
-    def wait(self, timeout_s: float) -> None:
+    def receive(self, timeout_s: float) -> bool:
+        """Read at most one frame (waiting up to ``timeout_s``) into the inbox, with its receive
+        time; False when none came."""
         msg = self.bus.recv(timeout=timeout_s)
         if msg is None:
-            return
+            return False
         now = realtime_us()
         stamp = round(msg.timestamp * 1e6)
         rx_us = stamp if 0 <= now - stamp < 1_000_000 else now  # a kernel stamp on this clock, or now
         self.counters.rx += 1
-        t = self.sched.bench_us(rx_us)
+        self.inbox.append((self.sched.bench_us(rx_us), rx_us, msg))
+        return True
+
+    def drain(self) -> None:
+        """Everything the interface already holds, into the inbox."""
+        while self.receive(0.0):
+            pass
+
+    def next_frame_us(self) -> int | None:
+        """Bench time of the oldest frame in the inbox, None if it is empty."""
+        return self.inbox[0][0] if self.inbox else None
+
+    def deliver_next(self) -> None:
+        """Hand the oldest frame of the inbox to every attached node, at its receive time."""
+        t, rx_us, msg = self.inbox.popleft()
         self.sched.now_us = t
         self.current, self.current_rx_us = msg, rx_us
         try:

@@ -114,7 +114,7 @@ def run_plant(
         n = round(sc.duration / ps.ecu.T)
         diverged: str | None = None
         try:
-            sched.run_wall(n * T_us, medium.wait, stop)  # n samples, and the command of the last
+            sched.run_wall(n * T_us, medium, stop)  # n samples, and the command of the last
         except PlantLimitError as exc:
             diverged = str(exc)
         except KeyboardInterrupt:
