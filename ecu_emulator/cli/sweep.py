@@ -8,12 +8,11 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-from pathlib import Path
 from typing import Any
 
 from tqdm import tqdm
 
-from ecu_emulator.cli.args import add_ecu_arguments, backend_of
+from ecu_emulator.cli.args import add_ecu_arguments, backend_of, out_dir
 
 _AXIS_HELP = {
     "--scenario": "scenarios: built-in names or TOML files, comma-separated (default step)",
@@ -95,7 +94,7 @@ def cmd(a: argparse.Namespace) -> int:
     from ecu_emulator.sweep.store import Store
 
     grid = _check(a)
-    out = Path(a.out)
+    out = out_dir(a.out)
     points = grid.points()
     refs = unique_references(points)
     store = Store(out)
