@@ -1,99 +1,322 @@
-"""Real-time factor of ``aseha run`` over the virtual CAN bus, and what each part of a control
-period costs.
+"""What the virtual bus costs per 1 ms control period, against python-can's own cost, and against
+an older commit of the bench, all in one run.
 
-1. Wall time of the closed loop over the bus (default: SIL backend, ``virtual`` bus, exact bit
-   timing, 10 s step scenario), median of N runs -> real-time factor (goal >= 15x).
-2. The same period's parts timed one by one in the same process (median of many repetitions):
-   plant integration of one period, PlantSensors encode (cantools + cantools E2E), python-can
-   virtual send + recv, exact frame length, ECU task step, ValveCommand decode, and the rest
-   (scheduler, trace, callbacks) as the remainder of the measured period.
-Run: .venv/bin/python benchmarks/bench_bus_rtf.py [N] [mil|sil]
+1. The loops: wall time of the closed loop over the virtual bus (``run_over_bus``, exact bit
+   timing) and of the bus-free loop (``run_closed_loop``), SIL and MIL, on a step scenario; each
+   loop runs in a fresh process (the current tree, and the old commit checked out into a
+   temporary git worktree), one repetition of each tree per round, rounds interleaved so both
+   trees see the same machine; medians of the rounds. ``wall_s`` of a run times its loop only
+   (not the firmware build, not the trace's metrics).
+2. The floor: python-can ``Bus.send`` + ``recv`` on the ``virtual`` interface of the frames of one
+   period (frames per period counted in a real run, each built as the medium builds it),
+   median of repetitions; ``overhead_ratio`` = (bus - bus-free) / floor (SIL, same run).
+3. Where a period's microseconds go (SIL, this tree): each part timed alone on the objects the
+   bench uses (median of repetitions), ``rest`` the remainder of the measured period (scheduler,
+   nodes, trace rows, status frames, the frame objects). Parts measured alone run on warm caches:
+   in the loop they cost more, which lands in ``rest``; ``us_pythoncan_in_loop`` is python-can's
+   time measured inside one instrumented run, for comparison with the floor.
+
+Run: .venv/bin/python benchmarks/bench_bus_rtf.py [--json] [--rounds N] [--duration S]
+     [--before COMMIT | --before none]
 """
 
 from __future__ import annotations
 
+import argparse
+import dataclasses
+import json
+import math
+import os
+import shutil
 import statistics
+import subprocess
 import sys
+import tempfile
 import time
 import timeit
 from collections.abc import Callable
+from pathlib import Path
+from typing import Any
 
 import can
 
-from ecu_emulator.bench.common import initial_state, reference
+ROOT = Path(__file__).resolve().parents[1]
+BEFORE = "3454584"  # the bench before its speed work
+
+# Runs in a fresh interpreter whose first sys.path entry is the tree to measure; the API it uses
+# (run_over_bus, BusOptions, run_closed_loop) is the same in the old commit and now.
+LOOPS = r"""
+import dataclasses, json, sys
+import ecu_emulator
+from ecu_emulator.bench.no_bus import run_closed_loop
 from ecu_emulator.bench.over_bus import BusOptions, run_over_bus
-from ecu_emulator.canbus import codec
 from ecu_emulator.config import DEFAULT
-from ecu_emulator.ecu.factory import make_can_layer, make_ecu
 from ecu_emulator.scenario import BUILTIN
-from plant_sim.plant import Plant
-from plant_sim.sensors import Measurement
+
+duration = float(sys.argv[1])
+sc = dataclasses.replace(BUILTIN["step"], duration=duration)
+warm = dataclasses.replace(sc, duration=0.2)
+out = {"module": ecu_emulator.__file__}
+keys = ("rmse_xi1_m", "std_u_A", "hf_frac", "osc_rms_m", "max_abs_xi1_m", "violations")
+for backend in ("sil", "mil"):
+    run_over_bus(warm, DEFAULT, backend=backend, opts=BusOptions())  # builds / loads the firmware
+    for name, run in (
+        ("bus", lambda: run_over_bus(sc, DEFAULT, backend=backend, opts=BusOptions())),
+        ("nobus", lambda: run_closed_loop(sc, DEFAULT, backend=backend)),
+    ):
+        r = run()
+        periods = len(r.trace.t)
+        out[f"{backend}_{name}"] = r.metrics["wall_s"] / periods * 1e6
+        out[f"{backend}_{name}_metrics"] = {k: r.metrics[k] for k in keys}
+        if name == "bus":
+            f = r.extra["frames"]
+            out[f"{backend}_frames_per_period"] = (f["plant_tx"] + f["ecu_tx"]) / periods
+            out[f"{backend}_actuation_us"] = r.extra["delay_us"]["actuation"]["median"]
+print(json.dumps(out))
+"""
 
 
-def per_call_us(f: Callable[[], object], n: int = 3000) -> float:
-    return statistics.median(timeit.repeat(f, number=n, repeat=5)) / n * 1e6
+def median_us(f: Callable[[], object], number: int, repeat: int = 7) -> float:
+    return statistics.median(timeit.repeat(f, number=number, repeat=repeat)) / number * 1e6
+
+
+def run_loops(tree: Path, duration: float) -> dict[str, Any]:
+    env = {**os.environ, "PYTHONPATH": str(tree)}
+    proc = subprocess.run(
+        [sys.executable, "-c", LOOPS, str(duration)], cwd=tree, env=env, capture_output=True, text=True, check=False
+    )
+    if proc.returncode != 0:
+        raise RuntimeError(f"loops in {tree} failed:\n{proc.stderr[-3000:]}")
+    out: dict[str, Any] = json.loads(proc.stdout.strip().splitlines()[-1])
+    if not Path(out["module"]).resolve().is_relative_to(tree.resolve()):
+        raise RuntimeError(f"the loops of {tree} imported {out['module']}: PYTHONPATH did not take")
+    return out
+
+
+def pythoncan_floor_us(frames: list[tuple[int, bytes]], channel: str) -> float:
+    """send + recv of each frame once (as CanMedium builds and sends it), us per frame."""
+    a = can.Bus(interface="virtual", channel=channel, receive_own_messages=False, preserve_timestamps=True)
+    b = can.Bus(interface="virtual", channel=channel, receive_own_messages=False, preserve_timestamps=True)
+    msgs = [
+        can.Message(timestamp=1e-3 * i, arbitration_id=fid, data=d, is_extended_id=False, channel=channel)
+        for i, (fid, d) in enumerate(frames)
+    ]
+
+    def send_recv() -> None:
+        for m in msgs:
+            a.send(m)
+            b.recv(timeout=0.0)
+
+    try:
+        return median_us(send_recv, 200) / len(msgs)
+    finally:
+        a.shutdown()
+        b.shutdown()
+
+
+def period_frames(frames_per_period: float) -> list[tuple[int, bytes]]:
+    """Ten periods of real frames: PlantSensors and ValveCommand each period, the two status
+    frames in the proportion of the run."""
+    from ecu_emulator.canbus import codec
+
+    out: list[tuple[int, bytes]] = []
+    n_status = round((frames_per_period - 2.0) * 10)
+    for k in range(10):
+        out.append((0x110, codec.encode_plant_sensors(0.01 + 1e-5 * k, 3e6, 1.1e6, (k + 1) % 16, cmd_counter=k)))
+        out.append((0x100, codec.encode_valve_command(3e-3 - 1e-5 * k, (k + 1) % 16, sensor_counter=k)))
+    for k in range(n_status):
+        name = codec.ECU_STATUS1 if k % 2 == 0 else codec.ECU_STATUS2
+        if name == codec.ECU_STATUS1:
+            out.append((0x300, codec.encode_ecu_status1(1, 1e-5, 0.5, k % 16)))
+        else:
+            out.append((0x301, codec.encode_ecu_status2(100.0, 1e-3, k % 16)))
+    return out
+
+
+def pythoncan_in_loop_us(duration: float) -> float:
+    """python-can's send + recv time inside one SIL run over the bus, us per period."""
+    from can.interfaces.virtual import VirtualBus
+
+    from ecu_emulator.bench.over_bus import BusOptions, run_over_bus
+    from ecu_emulator.config import DEFAULT
+    from ecu_emulator.scenario import BUILTIN
+
+    spent = [0]
+    send, recv = VirtualBus.send, can.BusABC.recv
+    clock = time.perf_counter_ns
+
+    def timed_send(self: VirtualBus, msg: can.Message, timeout: float | None = None) -> None:
+        t = clock()
+        send(self, msg, timeout)
+        spent[0] += clock() - t
+
+    def timed_recv(self: can.BusABC, timeout: float | None = None) -> can.Message | None:
+        t = clock()
+        m = recv(self, timeout)
+        spent[0] += clock() - t
+        return m
+
+    sc = dataclasses.replace(BUILTIN["step"], duration=duration)
+    VirtualBus.send, can.BusABC.recv = timed_send, timed_recv  # type: ignore[method-assign]
+    try:
+        r = run_over_bus(sc, DEFAULT, backend="sil", opts=BusOptions())
+    finally:
+        VirtualBus.send, can.BusABC.recv = send, recv  # type: ignore[method-assign]
+    return spent[0] / 1e3 / len(r.trace.t)
+
+
+def parts_us(frames_per_period: float, actuation_us: float) -> dict[str, float]:
+    """Each part of one SIL period over the bus, timed alone (this tree)."""
+    from ecu_emulator.bench import host_c
+    from ecu_emulator.bench.common import initial_state, reference
+    from ecu_emulator.bench.plant_codec import CPlantCodec
+    from ecu_emulator.canbus import codec
+    from ecu_emulator.config import DEFAULT
+    from ecu_emulator.ecu.interface import TaskInput
+    from ecu_emulator.ecu.sil.can_layer import CCanLayer
+    from ecu_emulator.ecu.sil.task import SilEcu
+    from ecu_emulator.scenario import BUILTIN
+    from plant_sim.plant import Plant
+    from plant_sim.sensors import Measurement
+
+    fw = host_c.load()
+    if fw is None:
+        raise RuntimeError("the parts need the host library (a C compiler)")
+    sc = BUILTIN["step"]
+    plant = Plant(sc.plant, sc.build_disturbances())
+    s0 = initial_state(sc)
+    dt = 1e-3 / sc.plant_substeps
+    # the plant is integrated from the sample to the command's arrival and on to the next sample,
+    # each piece in steps of at most T / substeps (PlantNode.advance_to)
+    pieces = [(d, max(1, math.ceil(d / dt - 1e-9))) for d in (actuation_us * 1e-6, 1e-3 - actuation_us * 1e-6)]
+
+    def integrate() -> None:
+        plant.set_state(s0)
+        for d, n in pieces:
+            plant.advance(s0[4], d, n)
+
+    valve = [codec.encode_valve_command(3e-3, (k + 1) % 16, sensor_counter=k % 16) for k in range(16)]
+    sensors = [codec.encode_plant_sensors(0.01, 3e6, 1.1e6, (k + 1) % 16) for k in range(16)]
+    pc = CPlantCodec(fw)
+    layer = CCanLayer(fw=fw)
+    i = [0]
+
+    def plant_codec() -> None:
+        k = i[0] = (i[0] + 1) % 16
+        pc.encode_sensors(0.01, 3e6, 1.1e6, k, 250.0)
+        pc.decode(0x100, valve[k])
+
+    status_share = (frames_per_period - 2.0) / 2.0  # status pairs per period
+
+    def can_layer() -> None:
+        k = i[0] = (i[0] + 1) % 16
+        layer.rx(k * 1000, 0x110, sensors[k])
+        layer.release(k * 1000 + 1)
+        layer.pack_valve(3e-3, 1, k)
+
+    bits = host_c.c_frame_bits(fw)
+    algo = SilEcu(DEFAULT, "PABESO", "DBLF-CFBC", fw=fw)
+    ref = reference(sc, 0.1)
+    algo.reset((s0[0], ref.v, ref.a, 0.0))
+    meas = Measurement(s0[0], s0[2], s0[3])
+    step = [0]
+
+    def ecu_step() -> None:
+        k = step[0] = step[0] + 1
+        algo.task(TaskInput(k, ref, k * 1000 + 470, meas, None))
+
+    floor = pythoncan_floor_us(period_frames(frames_per_period), "bench-floor") * frames_per_period
+    return {
+        "plant_integration": median_us(integrate, 500),
+        "plant_codec": median_us(plant_codec, 3000),
+        "ecu_can_layer": median_us(can_layer, 3000)
+        + status_share * median_us(lambda: layer.pack_status(1, 1e-5, 0.5, 100.0, 1e-3), 3000),
+        "pythoncan_send_recv": floor,
+        "frame_length": frames_per_period * median_us(lambda: bits(0x110, sensors[3]), 5000),
+        "ecu_step": median_us(ecu_step, 2000),
+    }
+
+
+def worktree(commit: str, into: Path) -> Path:
+    path = into / "before"
+    subprocess.run(
+        ["git", "-C", str(ROOT), "worktree", "add", "--detach", str(path), commit],
+        check=True,
+        capture_output=True,
+        text=True,
+    )
+    return path
 
 
 def main() -> None:
-    n = int(sys.argv[1]) if len(sys.argv) > 1 else 3
-    backend = sys.argv[2] if len(sys.argv) > 2 else "sil"
-    sc = BUILTIN["step"]
-    sc = type(sc)(**{**sc.__dict__, "duration": 10.0})
-    walls = []
-    for _ in range(n):
-        t0 = time.perf_counter()
-        r = run_over_bus(sc, DEFAULT, backend=backend, opts=BusOptions())
-        walls.append(time.perf_counter() - t0)
-    med = statistics.median(walls)
-    per_period = med / (sc.duration * 1000) * 1e6
-    print(f"aseha run over the virtual bus ({backend.upper()}, exact timing, 10 s step), {n} runs")
-    print(f"  wall median {med:.2f} s -> real-time factor {sc.duration / med:.1f}x (goal >= 15x)")
-    print(
-        f"  one 1 ms control period costs {per_period:.1f} us; frames per period "
-        f"{sum(r.extra['frames'][k] for k in ('plant_tx', 'ecu_tx')) / 10000:.2f}"
-    )
-    plant = Plant(sc.plant, sc.build_disturbances())
-    s0 = initial_state(sc)
-    plant.set_state(s0)
-    sensors = codec.encode_plant_sensors(0.01, 3e6, 1e6, 1)
-    valve = codec.encode_valve_command(3e-3, 1)
-    fid_s = codec.message(codec.PLANT_SENSORS).frame_id
-    fid_v = codec.message(codec.VALVE_COMMAND).frame_id
-    a = can.Bus(interface="virtual", channel="bench-parts", preserve_timestamps=True)
-    b = can.Bus(interface="virtual", channel="bench-parts")
-    msg = can.Message(arbitration_id=fid_s, data=sensors, is_extended_id=False)
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--json", action="store_true", help="print one JSON object")
+    ap.add_argument("--rounds", type=int, default=5, help="repetitions of each loop and tree (median)")
+    ap.add_argument("--duration", type=float, default=4.0, help="simulated seconds of each run")
+    ap.add_argument("--before", default=BEFORE, help="commit to compare with, or 'none'")
+    a = ap.parse_args()
+    tmp = Path(tempfile.mkdtemp(prefix="aseha-bench-"))
+    old: Path | None = None
+    try:
+        if a.before != "none":
+            old = worktree(a.before, tmp)
+        new_runs: list[dict[str, Any]] = []
+        old_runs: list[dict[str, Any]] = []
+        for _ in range(a.rounds):
+            new_runs.append(run_loops(ROOT, a.duration))
+            if old is not None:
+                old_runs.append(run_loops(old, a.duration))
+    finally:
+        if old is not None:
+            subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(old)], check=False)
+        shutil.rmtree(tmp, ignore_errors=True)
 
-    def send_recv() -> None:
-        a.send(msg)
-        b.recv(0.0)
+    def med(runs: list[dict[str, Any]], key: str) -> float:
+        return statistics.median(r[key] for r in runs)
 
-    algo = make_ecu(backend, DEFAULT, "PABESO", "DBLF-CFBC")
-    ref = reference(sc, 0.0)
-    algo.reset((0.0, ref.v, ref.a, 0.0))
-    meas = Measurement(0.0, s0[2], s0[3])
-    layer = make_can_layer(backend)
-    parts = {
-        "plant RK4, 1 ms (2 substeps)": per_call_us(lambda: (plant.set_state(s0), plant.advance(s0[4], 1e-3, 2)), 500),
-        "plant: PlantSensors encode + E2E (cantools)": per_call_us(
-            lambda: codec.encode_plant_sensors(0.01, 3e6, 1e6, 1)
-        ),
-        "plant: ValveCommand decode + E2E (cantools)": per_call_us(lambda: codec.decode(fid_v, valve)),
-        f"ECU CAN layer rx + pack ({'C ecu_can' if backend == 'sil' else 'cantools'})": per_call_us(
-            lambda: (layer.rx(0, fid_s, sensors), layer.pack_valve(3e-3, 1))
-        ),
-        "python-can virtual send + recv, x2": 2 * per_call_us(send_recv),
-        "exact frame length (stuff bits), x2": 2 * per_call_us(lambda: codec.frame_bits(fid_s, sensors)),
-        f"ECU task step ({backend.upper()})": per_call_us(lambda: algo.step(0.0, ref, meas), 1000),
+    loops = ("sil_bus", "sil_nobus", "mil_bus", "mil_nobus")
+    new = {k: med(new_runs, k) for k in loops}
+    fpp = new_runs[0]["sil_frames_per_period"]
+    parts = parts_us(fpp, new_runs[0]["sil_actuation_us"])
+    floor = parts["pythoncan_send_recv"]
+    parts["rest"] = new["sil_bus"] - sum(parts.values())
+    res: dict[str, Any] = {
+        "us_per_period_bus": new["sil_bus"],
+        "us_per_period_nobus": new["sil_nobus"],
+        "us_pythoncan_floor": floor,
+        "overhead_ratio": (new["sil_bus"] - new["sil_nobus"]) / floor,
+        "rtf_bus": 1000.0 / new["sil_bus"],
+        "parts": parts,
+        "frames_per_period": fpp,
+        "us_pythoncan_in_loop": pythoncan_in_loop_us(min(a.duration, 2.0)),
+        "mil": {"us_per_period_bus": new["mil_bus"], "us_per_period_nobus": new["mil_nobus"]},
+        "rounds": a.rounds,
+        "duration_s": a.duration,
     }
-    a.shutdown()
-    b.shutdown()
-    total = sum(parts.values())
+    if old_runs:
+        before = {k: med(old_runs, k) for k in loops}
+        res["before"] = {"commit": a.before, **{f"us_per_period_{k}": v for k, v in before.items()}}
+        res["before"]["overhead_ratio"] = (before["sil_bus"] - before["sil_nobus"]) / floor
+        res["speedup"] = {k: before[k] / new[k] for k in loops}
+        res["same_metrics"] = all(
+            json.dumps(old_runs[0][f"{k}_metrics"]) == json.dumps(new_runs[0][f"{k}_metrics"]) for k in loops
+        )
+    if a.json:
+        print(json.dumps(res))
+        return
+    print(f"SIL over the virtual bus (exact timing), {a.duration:g} s step, median of {a.rounds} rounds")
+    print(f"  one period: bus {res['us_per_period_bus']:.1f} us, bus-free {res['us_per_period_nobus']:.1f} us")
+    print(f"  python-can floor ({fpp:.2f} frames) {floor:.1f} us; in the loop {res['us_pythoncan_in_loop']:.1f} us")
+    print(f"  overhead ratio (bus - bus-free) / floor = {res['overhead_ratio']:.2f} (goal <= 2)")
+    print(f"  real-time factor over the bus {res['rtf_bus']:.1f}x")
     for k, v in parts.items():
-        print(f"  {k:<42} {v:7.1f} us  ({100 * v / per_period:4.1f} %)")
-    print(
-        f"  {'rest: scheduler, trace, nodes, status frames':<42} {per_period - total:7.1f} us  "
-        f"({100 * (per_period - total) / per_period:4.1f} %)"
-    )
+        print(f"    {k:<22} {v:7.1f} us  ({100 * v / res['us_per_period_bus']:4.1f} %)")
+    if old_runs:
+        print(f"  against {a.before} (same run): overhead ratio then {res['before']['overhead_ratio']:.2f}")
+        for k in loops:
+            was = res["before"][f"us_per_period_{k}"]
+            print(f"    {k:<10} {was:7.1f} -> {new[k]:7.1f} us  x{res['speedup'][k]:.2f}")
+        print(f"  metrics identical to {a.before}: {res['same_metrics']}")
 
 
 if __name__ == "__main__":

@@ -14,7 +14,8 @@
 #   make format-check   fail if clang-format would change a file of src/ or tests/
 #   make clean
 #
-# Every src/*.c and generated/*.c (the cantools CAN codec) is picked up automatically.
+# Every src/*.c and generated/*.c (the cantools CAN codec) is picked up automatically; host/*.c
+# (helpers of the virtual bench, not firmware) go into the host library only.
 # Objects go to build/<kind>/obj/<dir>/<name>.o.
 #
 # check-nofloat fails if
@@ -28,11 +29,13 @@
 
 SRC_DIR   := src
 GEN_DIR   := generated
+HOST_SRC_DIR := host
 TEST_DIR  := tests
 BUILD     := build
 SRCS      := $(sort $(wildcard $(SRC_DIR)/*.c))
 GEN_SRCS  := $(sort $(wildcard $(GEN_DIR)/*.c))
-HDRS      := $(sort $(wildcard $(SRC_DIR)/*.h $(GEN_DIR)/*.h))
+HDRS      := $(sort $(wildcard $(SRC_DIR)/*.h $(GEN_DIR)/*.h $(HOST_SRC_DIR)/*.h))
+HOST_ONLY_SRCS := $(sort $(wildcard $(HOST_SRC_DIR)/*.c))
 TESTS     := $(sort $(wildcard $(TEST_DIR)/test_*.c))
 # test-only sources linked into every test (exact reference functions, not firmware)
 TEST_LIBS := $(TEST_DIR)/fx_ref.c
@@ -44,7 +47,7 @@ CPPFLAGS  := -I$(SRC_DIR) -I$(GEN_DIR)
 # Host (SIL) shared library.
 CC        ?= cc
 HOST_DIR  := $(BUILD)/host
-HOST_OBJS := $(patsubst %.c,$(HOST_DIR)/obj/%.o,$(ALL_SRCS))
+HOST_OBJS := $(patsubst %.c,$(HOST_DIR)/obj/%.o,$(ALL_SRCS) $(HOST_ONLY_SRCS))
 HOST_LIB  := $(HOST_DIR)/libaseha_fw.so
 REF_LIB   := $(HOST_DIR)/libfx_ref.so
 HOST_CFLAGS := $(WARN) -O2 -g -fPIC

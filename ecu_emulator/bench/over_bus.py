@@ -20,8 +20,10 @@ from typing import Any
 
 import numpy as np
 
+from ecu_emulator.bench import host_c
 from ecu_emulator.bench.common import RunResult, initial_state, reference, true_d_ext
 from ecu_emulator.bench.ecu_node import EcuNode
+from ecu_emulator.bench.plant_codec import CPlantCodec
 from ecu_emulator.bench.plant_node import HOLD_US, PlantNode
 from ecu_emulator.bench.trace_rows import new_row, set_ecu, to_trace
 from ecu_emulator.canbus import codec
@@ -30,7 +32,7 @@ from ecu_emulator.canbus.faults import FaultPipeline
 from ecu_emulator.canbus.vtime import CanMedium, Scheduler
 from ecu_emulator.config import ParamSet
 from ecu_emulator.ecu.factory import make_can_layer, make_ecu
-from ecu_emulator.ecu.interface import EcuOutput
+from ecu_emulator.ecu.interface import EcuOutput, Reference
 from ecu_emulator.options import LogFormat, Release, Timing
 from ecu_emulator.report.metrics import compute, mode_summary
 from ecu_emulator.scenario import Scenario
@@ -93,8 +95,15 @@ def run_over_bus(
     T_us = round(ps.ecu.T * 1e6)
     n = round(sc.duration / ps.ecu.T)
     sched = Scheduler()
+    fw = host_c.load()  # the C helpers: the same frames and times, faster (None: the Python references)
     medium = CanMedium(
-        sched, o.interface, o.channel, o.bitrate, o.timing, recv_timeout_s=0.0 if o.interface == "virtual" else 1.0
+        sched,
+        o.interface,
+        o.channel,
+        o.bitrate,
+        o.timing,
+        recv_timeout_s=0.0 if o.interface == "virtual" else 1.0,
+        frame_bits=host_c.c_frame_bits(fw) if fw is not None else codec.frame_bits,
     )
     plant = Plant(sc.plant, sc.build_disturbances())
     s0 = initial_state(sc)
@@ -105,12 +114,22 @@ def run_over_bus(
     rows: list[list[float]] = []
     row_of_sample: dict[int, int] = {}
 
+    ref_memo: list[tuple[float, Reference]] = [(math.nan, reference(sc, 0.0))]
+
+    def ref_at(t: float) -> Reference:
+        """The reference at t; the ECU asks for the one of the sample just taken: computed once."""
+        t0, r = ref_memo[0]
+        if t != t0:
+            r = reference(sc, t)
+            ref_memo[0] = (t, r)
+        return r
+
     def on_sample(t_us: int, m: Measurement, u: float) -> None:
         t = t_us * 1e-6
         s = plant.s
         rate = plant.rhs(t, s, u)
         acc, d_ext = true_d_ext(plant, model, t, s, u, rate)
-        r = reference(sc, t)
+        r = ref_at(t)
         row_of_sample[t_us] = len(rows)
         rows.append(new_row(t, s, acc, r.x, u, d_ext))
         if progress is not None and len(rows) % 200 == 0:
@@ -136,6 +155,7 @@ def run_over_bus(
         max_step_s=ps.ecu.T / sc.plant_substeps,
         on_sample=on_sample,
         hold_us=o.plant_hold_us,
+        plant_codec=CPlantCodec(fw) if fw is not None else None,
     )
     algo = make_ecu(backend, ps, observer, controller)
     can_layer = make_can_layer(backend)
@@ -143,7 +163,7 @@ def run_over_bus(
         sched,
         medium,
         algo,
-        lambda t: reference(sc, t),
+        ref_at,
         o.release,
         T_us,
         o.plant_phase_us + o.ecu_phase_us,

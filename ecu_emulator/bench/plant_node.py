@@ -9,7 +9,10 @@ SensorCounter (``CmdCounter``, the slot it was computed for) and how long it had
 Fail-safe: a command holds for ``hold_us`` (default 10 ms, ten periods) after its arrival; when
 no valid command has arrived by then, the valve's own fail-safe applies zero current (a closed
 centre: the valve holds the piston) until the next valid command. A command computed in INIT
-applies zero current; RUN, DEGRADED and FAULT (the ECU's safe command) are applied as sent."""
+applies zero current; RUN, DEGRADED and FAULT (the ECU's safe command) are applied as sent.
+
+Its frames are built and checked by a ``plant_codec.PlantCodec``: the project's codec by default,
+the equal C one where the bench passes it (``bench.over_bus``)."""
 
 from __future__ import annotations
 
@@ -20,6 +23,7 @@ from dataclasses import dataclass, field
 
 import can
 
+from ecu_emulator.bench.plant_codec import PlantCodec, PyPlantCodec
 from ecu_emulator.canbus import codec
 from ecu_emulator.canbus.medium import Medium
 from ecu_emulator.canbus.vtime import Scheduler
@@ -28,6 +32,7 @@ from plant_sim.sensors import Measurement, Sensors
 
 NAME = "PLANT"
 _VALVE_ID = codec.message(codec.VALVE_COMMAND).frame_id
+_SENSORS_ID = codec.message(codec.PLANT_SENSORS).frame_id
 _KNOWN_IDS = {m.frame_id for m in codec.DB.messages}
 _APPLY_MODES = (int(codec.EcuMode.RUN), int(codec.EcuMode.DEGRADED), int(codec.EcuMode.FAULT))
 HOLD_US = 10_000  # how long a command holds without a newer one before the valve's fail-safe
@@ -60,6 +65,7 @@ class PlantNode:
         max_step_s: float = 5e-4,
         on_sample: Callable[[int, Measurement, float], None] | None = None,
         hold_us: int = HOLD_US,
+        plant_codec: PlantCodec | None = None,
     ) -> None:
         self.sched, self.medium, self.plant, self.sensors = sched, medium, plant, sensors
         self.u = u0  # current applied valve command, A
@@ -67,8 +73,7 @@ class PlantNode:
         self.max_step_s = max_step_s
         self.on_sample = on_sample
         self.t_us = 0  # the plant is integrated up to here
-        self.rx = codec.Receiver()
-        self.tx = codec.E2ESender(codec.PLANT_SENSORS)
+        self.codec: PlantCodec = plant_codec if plant_codec is not None else PyPlantCodec()
         self.counters = PlantCounters()
         self.hold_us = hold_us
         self.cmd_counter = 0  # SensorCounter of the command in effect (0: none yet)
@@ -95,11 +100,9 @@ class PlantNode:
         s = self.plant.s
         m = self.sensors.sample(s[0], s[2], s[3])
         age = None if self.cmd_since_us is None else t_us - self.cmd_since_us
-        data = codec.encode_plant_sensors(
-            m.x_L, m.P_p, m.P_r, self.tx.next_counter(), cmd_counter=self.cmd_counter, cmd_age_us=age, saturate=True
-        )
-        self._sample_us[self.tx.counter] = t_us
-        self.medium.transmit(NAME, codec.message(codec.PLANT_SENSORS).frame_id, data)
+        data = self.codec.encode_sensors(m.x_L, m.P_p, m.P_r, self.cmd_counter, age)
+        self._sample_us[self.codec.counter] = t_us
+        self.medium.transmit(NAME, _SENSORS_ID, data)
         self.counters.tx += 1
         if self.on_sample is not None:
             self.on_sample(t_us, m, self.u)
@@ -111,7 +114,7 @@ class PlantNode:
             return  # status frames are for other listeners
         c = self.counters
         c.rx += 1
-        f = self.rx.decode(fid, bytes(msg.data))
+        f = self.codec.decode(fid, bytes(msg.data))
         if not f.accepted:
             c.rejected_by[f.status] += 1
             return

@@ -233,6 +233,7 @@ def raw_maximum(name: str, signal: str) -> int:
 
 
 CMD_AGE_UNKNOWN = 15  # PlantSensors.CmdAge raw value: unknown (1856 us or more, or no command yet)
+_Q_CMD_AGE: Final = resolution(PLANT_SENSORS, "CmdAge")  # us, read once (both nodes use it every frame)
 
 
 def cmd_age_raw(age_us: float | None) -> int:
@@ -240,15 +241,14 @@ def cmd_age_raw(age_us: float | None) -> int:
     rounded to its 128 us step; 1856 us or more is the 'unknown' value 15."""
     if age_us is None:
         return CMD_AGE_UNKNOWN
-    q = resolution(PLANT_SENSORS, "CmdAge")
-    return min(CMD_AGE_UNKNOWN, int(max(age_us, 0.0) / q + 0.5))
+    return min(CMD_AGE_UNKNOWN, int(max(age_us, 0.0) / _Q_CMD_AGE + 0.5))
 
 
 def cmd_age_us(raw: int) -> int | None:
     """The age a CmdAge raw value stands for, us (None for 'unknown')."""
     if raw >= CMD_AGE_UNKNOWN:
         return None
-    return int(raw * resolution(PLANT_SENSORS, "CmdAge"))
+    return int(raw * _Q_CMD_AGE)
 
 
 # --------------------------------------------------------------------------- E2E Profile 2
@@ -417,6 +417,26 @@ class DecodedFrame:
         return self.status.accepted
 
 
+def sequence_status(name: str, counter: int, receiver: E2EReceiver | None) -> tuple[RxStatus, int, str]:
+    """The alive-counter part of :func:`decode` for a frame of message ``name`` whose DLC and CRC
+    are right: (status, frames lost, reason); ``receiver`` (None: not checked) is updated."""
+    if receiver is None:
+        return RxStatus.CRC_OK, 0, ""
+    last = receiver.last_valid_counter
+    e2e = receiver.check_counter(counter)
+    lost = receiver.lost_data
+    if e2e is E2EStatus.OK or e2e is E2EStatus.INITIAL:
+        return _RX_OF_E2E[e2e], lost, ""
+    reason = {
+        E2EStatus.OK_SOME_LOST: f"{name}: counter {last} -> {counter}, {lost} frame(s) lost",
+        E2EStatus.REPEATED: f"{name}: counter {counter} repeated (frozen sender or duplicate)",
+        E2EStatus.WRONG_SEQUENCE: (
+            f"{name}: counter {last} -> {counter} jumps by more than {receiver.max_delta_counter}; re-synchronised"
+        ),
+    }[e2e]
+    return _RX_OF_E2E[e2e], lost, reason
+
+
 def decode(frame_id: int, data: bytes | bytearray, receiver: E2EReceiver | None = None) -> DecodedFrame:
     """Check and decode one received frame: known id, DLC, CRC, and with ``receiver`` (the
     :class:`E2EReceiver` of that message) the alive-counter sequence. Never raises for a bad
@@ -446,20 +466,7 @@ def decode(frame_id: int, data: bytes | bytearray, receiver: E2EReceiver | None 
                 f"(counter {counter}, data ID 0x{cfg.data_id(counter):02X})"
             ),
         )
-    if receiver is None:
-        status, lost, reason = RxStatus.CRC_OK, 0, ""
-    else:
-        last = receiver.last_valid_counter
-        e2e = receiver.check_counter(counter)
-        status, lost = _RX_OF_E2E[e2e], receiver.lost_data
-        reason = {
-            E2EStatus.OK_SOME_LOST: f"{msg.name}: counter {last} -> {counter}, {lost} frame(s) lost",
-            E2EStatus.REPEATED: f"{msg.name}: counter {counter} repeated (frozen sender or duplicate)",
-            E2EStatus.WRONG_SEQUENCE: (
-                f"{msg.name}: counter {last} -> {counter} jumps by more than "
-                f"{receiver.max_delta_counter}; re-synchronised"
-            ),
-        }.get(e2e, "")
+    status, lost, reason = sequence_status(msg.name, counter, receiver)
     if not status.accepted:
         return DecodedFrame(frame_id, msg.name, status, {}, counter, 0, reason)
     raw = msg.decode(bytes(data), decode_choices=False, scaling=True)

@@ -49,14 +49,21 @@ class Scheduler:
 
     def run_until(self, t_end_us: int) -> None:
         h = self._heap
+        pop = heapq.heappop
         while h and h[0][0] <= t_end_us:
-            t, _, _, action = heapq.heappop(h)
+            t, _, _, action = pop(h)
             self.now_us = t
             action(t)
         self.now_us = t_end_us
 
+    def nothing_due(self, t_us: int, prio: int) -> bool:
+        """No event is queued for ``t_us`` with priority ``prio`` or lower (an event scheduled now at
+        (``t_us``, ``prio``) would be the next to run)."""
+        h = self._heap
+        return not h or h[0][0] > t_us or h[0][1] > prio
 
-@dataclass
+
+@dataclass(slots=True)
 class Frame:
     """A frame queued for the bus (what a CAN controller's mailbox holds)."""
 
@@ -118,7 +125,21 @@ def _deliver(handler: FrameHandler, msg: can.Message, sof_us: int, t_us: int) ->
     handler(t_us, msg, sof_us)
 
 
+FrameBits = Callable[[int, bytes], int]
+"""Exact bits on the wire of a standard data frame (``codec.frame_bits`` or an equal function)."""
+
+
 class CanMedium:
+    """One classic CAN bus in virtual time (module doc). ``frame_bits`` computes a frame's exact
+    length; any function equal to ``codec.frame_bits`` may stand in for it (the bench passes the
+    C one of ``firmware/host``, tested equal).
+
+    The end of a frame is one event: the frame is sent and read back through python-can there,
+    and each receiver gets it at that instant plus its stream's latency, through its fault
+    pipeline. A frame with exactly one receiver, no latency and no fault pipeline is handed to it
+    within that event when nothing else is due at that instant before a delivery: the delivery
+    event would have been the next one to run, so the order of events is the same."""
+
     def __init__(
         self,
         sched: Scheduler,
@@ -127,6 +148,7 @@ class CanMedium:
         bitrate: int = 500_000,
         timing: str = "exact",
         recv_timeout_s: float = 0.0,
+        frame_bits: FrameBits = frame_bits,
     ) -> None:
         self.sched = sched
         self.interface = interface
@@ -142,6 +164,10 @@ class CanMedium:
         self._pending: list[tuple[int, int, Frame]] = []  # (id, seq, frame): arbitration order
         self._seq = itertools.count()
         self._busy = False  # a frame is on the wire or an arbitration is scheduled
+        self._wire: tuple[Frame, int] | None = None  # the frame on the wire and its start of frame
+        self._frame_bits = frame_bits
+        self._arbitrate_cb: Action = self._arbitrate  # bound once: one event per arbitration, per frame end
+        self._finish_cb: Action = self._finish
         self.stats = BusStats()
 
     def attach(self, node: str, on_frame: FrameHandler) -> None:
@@ -161,11 +187,12 @@ class CanMedium:
 
     def transmit(self, sender: str, arbitration_id: int, data: bytes) -> None:
         """Queue a frame in ``sender``'s controller at the current virtual time."""
-        f = Frame(arbitration_id, bytes(data), sender, self.sched.now_us)
+        now = self.sched.now_us
+        f = Frame(arbitration_id, bytes(data), sender, now)
         heapq.heappush(self._pending, (arbitration_id, next(self._seq), f))
         if not self._busy:
             self._busy = True
-            self.sched.at(self.sched.now_us, self._arbitrate, PRIO_ARB)
+            self.sched.at(now, self._arbitrate_cb, PRIO_ARB)
 
     def _arbitrate(self, t_us: int) -> None:
         """The bus is idle: the pending frame with the lowest identifier wins and is transmitted."""
@@ -173,13 +200,26 @@ class CanMedium:
             self._busy = False
             return
         _, _, f = heapq.heappop(self._pending)
-        self.stats.max_wait_us = max(self.stats.max_wait_us, t_us - f.queued_us)
-        bits = frame_bits_on_wire(self.timing, f.arbitration_id, f.data)
-        dur = frame_duration_us(self.timing, f.arbitration_id, f.data, self.bitrate)
-        self.stats.busy_us += bits * 1e6 / self.bitrate
-        self.sched.at(t_us + dur, functools.partial(self._finish, f=f, sof_us=t_us), PRIO_BUS)
+        st = self.stats
+        wait = t_us - f.queued_us
+        if wait > st.max_wait_us:
+            st.max_wait_us = wait
+        # the same figures as frame_bits_on_wire and frame_duration_us, the length computed once
+        if self.timing == "worst":
+            bits = frame_bits_worst_case(len(f.data))
+        else:
+            bits = self._frame_bits(f.arbitration_id, f.data)
+        dur = 0 if self.timing == "ideal" else bits * 1_000_000 // self.bitrate
+        st.busy_us += bits * 1e6 / self.bitrate
+        self._wire = (f, t_us)
+        self.sched.at(t_us + dur, self._finish_cb, PRIO_BUS)
 
-    def _finish(self, t_us: int, f: Frame, sof_us: int) -> None:
+    def _finish(self, t_us: int) -> None:
+        """End of the frame on the wire: through python-can to every other port, then to the
+        receivers; the next arbitration if frames are waiting, else the bus is idle."""
+        assert self._wire is not None
+        f, sof_us = self._wire
+        self._wire = None
         msg = can.Message(
             timestamp=t_us * 1e-6,
             arbitration_id=f.arbitration_id,
@@ -187,11 +227,15 @@ class CanMedium:
             is_extended_id=False,
             channel=self.channel,
         )
+        fid, data = f.arbitration_id, f.data
         self.ports[f.sender].send(msg)
-        self.stats.frames += 1
-        self.stats.per_id[f.arbitration_id] = self.stats.per_id.get(f.arbitration_id, 0) + 1
+        st = self.stats
+        st.frames += 1
+        st.per_id[fid] = st.per_id.get(fid, 0) + 1
         for lst in self.listeners:
             lst.on_message_received(msg)
+        got_frames: list[tuple[str, can.Message, int]] = []
+        timeout = self.recv_timeout_s
         for node, port in self.ports.items():
             if node == f.sender:
                 continue
@@ -200,17 +244,38 @@ class CanMedium:
             # the port is read until this frame comes, so a foreign frame never shifts, delays or
             # replaces the bench's own (a duplicate of it sent by someone else is a foreign frame).
             while True:
-                got = port.recv(timeout=self.recv_timeout_s)
+                got = port.recv(timeout=timeout)
                 if got is None:
                     break  # the interface lost it: nothing to deliver
-                own = got.arbitration_id == f.arbitration_id and bytes(got.data) == f.data
+                own = got.arbitration_id == fid and got.data == data
                 if not own:
                     key = (node, got.arbitration_id)
-                    self.stats.foreign[key] = self.stats.foreign.get(key, 0) + 1
-                self._receive(node, got, t_us, sof_us if own else t_us)
+                    st.foreign[key] = st.foreign.get(key, 0) + 1
+                got_frames.append((node, got, sof_us if own else t_us))
                 if own:
                     break
-        self.sched.at(t_us, self._arbitrate, PRIO_ARB)
+        if len(got_frames) == 1 and self._direct(got_frames[0], t_us):
+            node, got, sof = got_frames[0]
+            self.handlers[node](t_us, got, sof)  # its delivery event would run next: run it here
+        else:
+            for node, got, sof in got_frames:
+                self._receive(node, got, t_us, sof)
+        # frames queued until now compete at this instant; otherwise the next one queued starts
+        # an arbitration at its own instant (transmit), which is the same
+        if self._pending:
+            self.sched.at(t_us, self._arbitrate_cb, PRIO_ARB)
+        else:
+            self._busy = False
+
+    def _direct(self, got: tuple[str, can.Message, int], t_us: int) -> bool:
+        """Whether a frame read at ``t_us`` goes to its receiver at once (no latency, no fault
+        pipeline, no other event due before its delivery)."""
+        node, msg, _ = got
+        return (
+            node not in self.faults
+            and not self.latency_us.get((node, msg.arbitration_id))
+            and self.sched.nothing_due(t_us, PRIO_DELIVER)
+        )
 
     def _receive(self, node: str, got: can.Message, t_us: int, sof_us: int) -> None:
         """A frame read by ``node``'s port at ``t_us``: through the stream's latency and the

@@ -1,8 +1,9 @@
 """Build the ECU firmware for the host (SIL) on demand.
 
 ``build_host_library()`` runs ``make -C firmware host`` (which compiles every
-``firmware/src/*.c`` into ``firmware/build/host/libaseha_fw.so``) at most once per process,
-and again only if a firmware source or the Makefile changed since (mtime check).  The result
+``firmware/src/*.c``, the generated codec ``firmware/generated/*.c`` and the bench's host-only
+helpers ``firmware/host/*.c`` into ``firmware/build/host/libaseha_fw.so``) at most once per
+process, and again only if one of those sources or the Makefile changed since (mtime check).  The result
 is loaded by ``ecu.sil.ffi.load_firmware()``, the one cffi loader of the SIL.
 ``firmware_dir`` points every function at another copy of the firmware tree (tests use it).
 
@@ -24,6 +25,8 @@ ROOT = Path(__file__).resolve().parents[3]
 FIRMWARE_DIR = ROOT / "firmware"
 HOST_LIBRARY_REL = Path("build") / "host" / "libaseha_fw.so"
 HOST_LIBRARY = FIRMWARE_DIR / HOST_LIBRARY_REL
+# what the host library is built from: the firmware, its generated CAN codec, the bench's host helpers
+SOURCE_DIRS = ("src", "generated", "host")
 
 _COMPILERS = ("cc", "gcc")
 _lock = threading.Lock()
@@ -79,7 +82,9 @@ def run_make(
 
 
 def _newest_input_mtime(firmware_dir: Path) -> float:
-    paths = [firmware_dir / "Makefile", *sorted((firmware_dir / "src").glob("*.[ch]"))]
+    paths = [firmware_dir / "Makefile"]
+    for sub in SOURCE_DIRS:
+        paths.extend(sorted((firmware_dir / sub).glob("*.[ch]")))
     return max(p.stat().st_mtime for p in paths if p.exists())
 
 

@@ -43,9 +43,10 @@ class CCanLayer:
             raise RuntimeError("ecu_can_init refused the configuration")
         if self.ecu.cfg.stale_timeout_us != stale_us:  # a cdef that drifted from the library
             raise RuntimeError("ecu_can_t layout of the cdef does not match the library")
-        self._buf = self.ffi.new("uint8_t[8]")
         self._out = self.ffi.new("uint8_t[8]")
         self._latest: Sample | None = None
+        self._rx = self.lib.ecu_can_rx
+        self._mailbox = self.ecu.mailbox
 
     @property
     def counters(self) -> RxCounters:
@@ -58,11 +59,10 @@ class CCanLayer:
 
     def rx(self, t_us: int, frame_id: int, data: bytes) -> Sample | None:
         n = len(data)
-        self.ffi.memmove(self._buf, (data + bytes(8))[:8], 8)
-        st = self.lib.ecu_can_rx(self.ecu, frame_id, n & 0xFF, self._buf, t_us % U32)
-        if st != ACCEPTED:
+        buf = data if n == 8 else (data + bytes(8))[:8]  # the C reads 8 bytes (checks the DLC first)
+        if self._rx(self.ecu, frame_id, n & 0xFF, buf, t_us % U32) != ACCEPTED:
             return None
-        self._latest = self._sample(self.ecu.mailbox, t_us)
+        self._latest = self._sample(self._mailbox, t_us)
         return self._latest
 
     def latest(self) -> Sample | None:

@@ -1,5 +1,6 @@
 """The one cffi loader of the SIL: the host build of the firmware, bound once per build for both
-the ECU task (``ecu.sil.task``) and its CAN layer (``ecu.sil.can_layer``).
+the ECU task (``ecu.sil.task``) and its CAN layer (``ecu.sil.can_layer``), and for the bench's
+host-only C helpers of ``firmware/host`` (frame length, the plant's codec: ``bench.c_helpers``).
 
 The cdef is read from the firmware's own public headers (comments, preprocessor lines and
 ``extern "C"`` guards dropped, integer macros substituted), so the Python view of the structs
@@ -36,6 +37,8 @@ TASK_HEADERS = (
 )
 E2E_HEADERS = ("e2e_p02.h",)
 CAN_HEADERS = ("e2e_p02.h", "ecu_can.h")
+# host-only helpers of the bench (firmware/host: frame length, the plant's side of the codec)
+HOST_HEADERS = ("bench_can.h",)
 # struct sizes the library reports through ecu_abi_size(index), in this order
 ABI_STRUCTS = (
     "aseha_config_t",
@@ -135,14 +138,16 @@ def load_firmware(firmware_dir: Path = FIRMWARE_DIR) -> Firmware:
         task_cdef, macros = header_cdef(TASK_HEADERS, src)
         can_cdef, can_macros = header_cdef(("ecu_can.h",), src)
         e2e_cdef, e2e_macros = header_cdef(E2E_HEADERS, src)
+        host_cdef, host_macros = header_cdef(HOST_HEADERS, firmware_dir / "host")
         ffi.cdef(task_cdef)
         ffi.cdef(e2e_cdef)
         ffi.cdef(can_cdef)
+        ffi.cdef(host_cdef)
         lib = ffi.dlopen(str(copy))
         for i, name in enumerate(ABI_STRUCTS):
             c_size, py_size = int(lib.ecu_abi_size(i)), ffi.sizeof(name)
             if c_size != py_size:
                 raise RuntimeError(f"firmware ABI mismatch: sizeof({name}) is {c_size} in C, {py_size} in cffi")
-        fw = Firmware(ffi, lib, macros | e2e_macros | can_macros, copy, digest)
+        fw = Firmware(ffi, lib, macros | e2e_macros | can_macros | host_macros, copy, digest)
         _loaded[digest] = fw
         return fw

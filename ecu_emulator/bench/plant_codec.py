@@ -1,0 +1,132 @@
+"""The plant node's side of the DBC codec: ``PlantSensors`` out (saturated, E2E-protected) and
+``ValveCommand`` in (checked, with the E2E receiver's counter state), behind one small protocol.
+
+- ``PyPlantCodec``: the project's codec (``canbus.codec``: cantools + ``cantools.autosar``), the
+  reference;
+- ``CPlantCodec``: the generated C codec (``firmware/generated/aseha.c``) and the firmware's E2E
+  (``firmware/src/e2e_p02.c``) through the SIL's one loader (``ecu.sil.ffi``), called by the
+  host-only helpers of ``firmware/host/bench_can.c``. The scaling, rounding and saturation of
+  each signal are cantools' own (computed here, in Python, from the DBC), the alive-counter
+  sequence is the same ``codec.E2EReceiver``, and any frame the C does not accept (unknown id,
+  DLC, CRC) is decoded by the reference itself, so its status and reason are the reference's.
+  ``tests/test_plant_codec.py`` shows both byte for byte identical.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Protocol
+
+from ecu_emulator.canbus import codec
+from ecu_emulator.ecu.sil.ffi import Firmware
+
+_SENSORS = codec.message(codec.PLANT_SENSORS)
+_VALVE = codec.message(codec.VALVE_COMMAND)
+VALVE_ID = _VALVE.frame_id
+SENSORS_ID = _SENSORS.frame_id
+
+
+class PlantCodec(Protocol):
+    def encode_sensors(self, x_L: float, P_p: float, P_r: float, cmd_counter: int, cmd_age_us: float | None) -> bytes:
+        """The next ``PlantSensors`` frame (alive counter + 1), every value saturated to its range."""
+        ...
+
+    @property
+    def counter(self) -> int:
+        """The alive counter of the last frame encoded (0 before the first)."""
+        ...
+
+    def decode(self, frame_id: int, data: bytes) -> codec.DecodedFrame:
+        """One received frame, checked as ``codec.Receiver.decode`` does (E2E state kept)."""
+        ...
+
+
+class PyPlantCodec:
+    """The reference: ``codec.encode_plant_sensors`` and ``codec.Receiver``."""
+
+    def __init__(self) -> None:
+        self.tx = codec.E2ESender(codec.PLANT_SENSORS)
+        self.rx = codec.Receiver()
+
+    @property
+    def counter(self) -> int:
+        return self.tx.counter
+
+    def encode_sensors(self, x_L: float, P_p: float, P_r: float, cmd_counter: int, cmd_age_us: float | None) -> bytes:
+        return codec.encode_plant_sensors(
+            x_L, P_p, P_r, self.tx.next_counter(), cmd_counter=cmd_counter, cmd_age_us=cmd_age_us, saturate=True
+        )
+
+    def decode(self, frame_id: int, data: bytes) -> codec.DecodedFrame:
+        return self.rx.decode(frame_id, data)
+
+
+class _Scaling:
+    """cantools' physical -> raw of one signal, saturated to the DBC range (``codec.encode``'s
+    ``saturate=True``): clamp, then round((v - offset) / scale), ties to even."""
+
+    def __init__(self, msg: Any, name: str) -> None:
+        sig = msg.get_signal_by_name(name)
+        self.name = name
+        self.lo = float(sig.minimum)
+        self.hi = float(sig.maximum)
+        self.scale: float = sig.scale  # cantools' own numbers (an int for an integer scale)
+        self.offset: float = sig.offset
+        self.unit = sig.unit or ""
+
+    def raw(self, value: float) -> int:
+        v = float(value)
+        if math.isnan(v):
+            raise codec.SignalRangeError(codec.PLANT_SENSORS, self.name, v, self.lo, self.hi, self.unit)
+        v = self.lo if v < self.lo else (self.hi if v > self.hi else v)
+        return round((v - self.offset) / self.scale)
+
+
+class CPlantCodec:
+    """The same frames through the generated C codec and the firmware's E2E (see module doc)."""
+
+    def __init__(self, fw: Firmware) -> None:
+        self.ffi, self.lib = fw.ffi, fw.lib
+        self._encode = fw.lib.bench_plant_sensors_encode
+        self._decode = fw.lib.bench_valve_command_decode
+        self._ok = fw.macros["BENCH_VALVE_OK"]
+        self._out = self.ffi.new("uint8_t[8]")
+        self._u = self.ffi.new("int32_t *")
+        self._mode = self.ffi.new("uint8_t *")
+        self._sc = self.ffi.new("uint8_t *")
+        self._ctr = self.ffi.new("uint8_t *")
+        self._x = _Scaling(_SENSORS, "x_L")
+        self._pp = _Scaling(_SENSORS, "P_p")
+        self._pr = _Scaling(_SENSORS, "P_r")
+        self._cc = _Scaling(_SENSORS, "CmdCounter")
+        u = _VALVE.get_signal_by_name("u")
+        self._u_scale, self._u_offset = u.scale, u.offset
+        self.tx = codec.E2ESender(codec.PLANT_SENSORS)
+        self.rx = codec.Receiver()
+        self._valve_rx = self.rx[codec.VALVE_COMMAND]
+
+    @property
+    def counter(self) -> int:
+        return self.tx.counter
+
+    def encode_sensors(self, x_L: float, P_p: float, P_r: float, cmd_counter: int, cmd_age_us: float | None) -> bytes:
+        counter = self.tx.next_counter()
+        age = codec.cmd_age_raw(cmd_age_us)
+        self._encode(
+            self._x.raw(x_L), self._pp.raw(P_p), self._pr.raw(P_r), self._cc.raw(cmd_counter), age, counter, self._out
+        )
+        return bytes(self._out)
+
+    def decode(self, frame_id: int, data: bytes) -> codec.DecodedFrame:
+        if frame_id != VALVE_ID or self._decode(data, len(data), self._u, self._mode, self._sc, self._ctr) != self._ok:
+            return self.rx.decode(frame_id, data)  # not a ValveCommand, or rejected: the reference's words
+        counter = self._ctr[0]
+        status, lost, reason = codec.sequence_status(codec.VALVE_COMMAND, counter, self._valve_rx)
+        if not status.accepted:
+            return codec.DecodedFrame(frame_id, codec.VALVE_COMMAND, status, {}, counter, 0, reason)
+        signals = {
+            "SensorCounter": self._sc[0],
+            "u": self._u[0] * self._u_scale + self._u_offset,
+            "mode": self._mode[0],
+        }
+        return codec.DecodedFrame(frame_id, codec.VALVE_COMMAND, status, signals, counter, lost, reason)
