@@ -101,12 +101,12 @@ all: host
 host: $(HOST_LIB)
 
 $(HOST_LIB): $(HOST_OBJS)
-	$(CC) -shared -o $@ $^
+	$(CC) -shared -o $@ $^ -lm
 
 ref: $(REF_LIB)
 
 $(REF_LIB): $(HOST_OBJS) $(HOST_DIR)/obj/$(TEST_DIR)/fx_ref.o
-	$(CC) -shared -o $@ $^
+	$(CC) -shared -o $@ $^ -lm
 
 $(HOST_DIR)/obj/$(TEST_DIR)/fx_ref.o: $(TEST_DIR)/fx_ref.c $(TEST_DIR)/fx_ref.h $(HDRS)
 	@mkdir -p $(@D)
@@ -115,6 +115,9 @@ $(HOST_DIR)/obj/$(TEST_DIR)/fx_ref.o: $(TEST_DIR)/fx_ref.c $(TEST_DIR)/fx_ref.h 
 $(HOST_DIR)/obj/%.o: %.c $(HDRS)
 	@mkdir -p $(@D)
 	$(CC) $(CPPFLAGS) $(HOST_CFLAGS) -c $< -o $@
+
+# the bench's plant integrator must give Python's doubles: no fused multiply-adds
+$(HOST_DIR)/obj/$(HOST_SRC_DIR)/%.o: HOST_CFLAGS += -ffp-contract=off
 
 # ---- sanitizer tests -----------------------------------------------------------------------
 test: $(TEST_BINS)

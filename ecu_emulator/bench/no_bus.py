@@ -12,7 +12,9 @@ import time
 from collections.abc import Callable
 from dataclasses import replace
 
+from ecu_emulator.bench import host_c
 from ecu_emulator.bench.common import RunResult, initial_state, reference, true_d_ext
+from ecu_emulator.bench.plant_c import make_plant
 from ecu_emulator.bench.trace_rows import new_row, set_ecu, to_trace
 from ecu_emulator.config import ParamSet
 from ecu_emulator.ecu.factory import make_ecu
@@ -20,7 +22,7 @@ from ecu_emulator.ecu.interface import Echo, TaskInput
 from ecu_emulator.report.metrics import compute
 from ecu_emulator.scenario import Scenario
 from plant_sim.params import PlantParams
-from plant_sim.plant import Plant, PlantLimitError
+from plant_sim.plant import PlantLimitError
 from plant_sim.sensors import Sensors
 from plant_sim.third_order import ThirdOrderModel
 
@@ -35,7 +37,7 @@ def run_closed_loop(
 ) -> RunResult:
     T = ps.ecu.T
     n = round(sc.duration / T)
-    plant = Plant(sc.plant, sc.build_disturbances())
+    plant = make_plant(host_c.load(), sc.plant, sc.build_disturbances())  # RK4 in C where it builds: same doubles
     s0 = initial_state(sc)
     plant.set_state(s0)
     sensors = Sensors(sc.sensors, seed=sc.seed)

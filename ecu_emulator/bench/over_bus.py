@@ -23,6 +23,7 @@ import numpy as np
 from ecu_emulator.bench import host_c
 from ecu_emulator.bench.common import RunResult, initial_state, reference, true_d_ext
 from ecu_emulator.bench.ecu_node import EcuNode
+from ecu_emulator.bench.plant_c import make_plant
 from ecu_emulator.bench.plant_codec import CPlantCodec
 from ecu_emulator.bench.plant_node import HOLD_US, PlantNode
 from ecu_emulator.bench.trace_rows import new_row, set_ecu, to_trace
@@ -37,7 +38,7 @@ from ecu_emulator.options import LogFormat, Release, Timing
 from ecu_emulator.report.metrics import compute, mode_summary
 from ecu_emulator.scenario import Scenario
 from plant_sim.params import PlantParams
-from plant_sim.plant import Plant, PlantLimitError
+from plant_sim.plant import PlantLimitError
 from plant_sim.sensors import Measurement, Sensors
 from plant_sim.third_order import ThirdOrderModel
 
@@ -105,7 +106,7 @@ def run_over_bus(
         recv_timeout_s=0.0 if o.interface == "virtual" else 1.0,
         frame_bits=host_c.c_frame_bits(fw) if fw is not None else codec.frame_bits,
     )
-    plant = Plant(sc.plant, sc.build_disturbances())
+    plant = make_plant(fw, sc.plant, sc.build_disturbances())
     s0 = initial_state(sc)
     plant.set_state(s0)
     model = ThirdOrderModel(PlantParams())

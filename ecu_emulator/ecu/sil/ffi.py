@@ -1,6 +1,7 @@
 """The one cffi loader of the SIL: the host build of the firmware, bound once per build for both
 the ECU task (``ecu.sil.task``) and its CAN layer (``ecu.sil.can_layer``), and for the bench's
-host-only C helpers of ``firmware/host`` (frame length, the plant's codec: ``bench.c_helpers``).
+host-only C helpers of ``firmware/host`` (frame length, the plant's codec and integrator:
+``bench.host_c``, ``bench.plant_codec``, ``bench.plant_c``).
 
 The cdef is read from the firmware's own public headers (comments, preprocessor lines and
 ``extern "C"`` guards dropped, integer macros substituted), so the Python view of the structs
@@ -38,7 +39,7 @@ TASK_HEADERS = (
 E2E_HEADERS = ("e2e_p02.h",)
 CAN_HEADERS = ("e2e_p02.h", "ecu_can.h")
 # host-only helpers of the bench (firmware/host: frame length, the plant's side of the codec)
-HOST_HEADERS = ("bench_can.h",)
+HOST_HEADERS = ("bench_can.h", "bench_plant.h")
 # struct sizes the library reports through ecu_abi_size(index), in this order
 ABI_STRUCTS = (
     "aseha_config_t",

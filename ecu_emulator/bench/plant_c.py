@@ -1,0 +1,79 @@
+"""``CPlant``: ``plant_sim.Plant`` whose RK4 runs in C (``firmware/host/bench_plant.c``, through
+the SIL's one loader), giving the very same doubles: the C evaluates Plant.rhs and Plant.advance
+operation for operation, the disturbance profiles are evaluated here, by their own Python code,
+at the stage times Plant.advance would use. Everything else (rhs for the bench's figures, jerk,
+the state as a list) is Plant's. tests/test_plant_c.py shows the states, times and start rates
+equal bit for bit; the bench's reference traces pin whole runs.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from ecu_emulator.ecu.sil.ffi import Firmware
+from plant_sim.disturbance import Disturbances
+from plant_sim.params import PlantParams
+from plant_sim.plant import Plant, PlantLimitError
+
+
+class CPlant(Plant):
+    def __init__(self, fw: Firmware, p: PlantParams, dist: Disturbances | None = None) -> None:
+        super().__init__(p, dist, "rk4")
+        self._ffi, self._rk4 = fw.ffi, fw.lib.bench_plant_rk4
+        c: Any = fw.ffi.new("bench_plant_t *")
+        c.tau, c.umax, c.kq = self._tau, self._umax, self._kq
+        c.Ps, c.P0, c.Ap, c.Ar = self._Ps, self._P0, self._Ap, self._Ar
+        c.cip, c.cep, c.be, c.B = self._cip, self._cep, self._be, self._B
+        c.mg, c.inv_m, c.Vp0, c.Vr0 = self._mg, self._inv_m, self._Vp0, self._Vr0
+        c.c_li, c.jerk_flow, c.remark2 = self._c_li, self._jerk_flow, 1 if self._remark2 else 0
+        self._c = c
+        self._sbuf = fw.ffi.new("double[5]")
+        self._rate = fw.ffi.new("double[5]")
+        self._cap = 0
+        self._fbuf: Any = fw.ffi.NULL
+        self._jbuf: Any = fw.ffi.NULL
+
+    def _buffers(self, n: int) -> None:
+        if 2 * n + 1 > self._cap:
+            self._cap = 2 * n + 1
+            self._fbuf = self._ffi.new("double[]", self._cap) if self._force is not None else self._ffi.NULL
+            self._jbuf = self._ffi.new("double[]", self._cap) if self._jerk is not None else self._ffi.NULL
+
+    def advance(self, u_cmd: float, period: float, substeps: int) -> None:
+        h = period / substeps
+        h2 = 0.5 * h
+        t = self.t
+        force, jerk = self._force, self._jerk
+        if force is None and jerk is None:
+            for _ in range(substeps):
+                t += h
+        else:
+            self._buffers(substeps)
+            fb, jb = self._fbuf, self._jbuf
+            i = 0
+            for _ in range(substeps):  # t_j, t_j + h/2; the last stage's t_j + h is t_(j+1)
+                for tt in (t, t + h2):
+                    if force is not None:
+                        fb[i] = force(tt)
+                    if jerk is not None:
+                        jb[i] = jerk(tt)
+                    i += 1
+                t += h
+            if force is not None:
+                fb[i] = force(t)
+            if jerk is not None:
+                jb[i] = jerk(t)
+        sb, rate = self._sbuf, self._rate
+        s = self.s
+        sb[0], sb[1], sb[2], sb[3], sb[4] = s[0], s[1], s[2], s[3], s[4]
+        self._rk4(self._c, sb, u_cmd, h, substeps, self._fbuf, self._jbuf, rate)
+        self.start_rate = (rate[0], rate[1], rate[2], rate[3], rate[4])
+        self.s = s = [sb[0], sb[1], sb[2], sb[3], sb[4]]
+        self.t = t
+        if abs(s[0]) > self.p.x_stroke:
+            raise PlantLimitError(f"piston left its stroke: x_L = {s[0]:.4f} m at t = {t:.4f} s")
+
+
+def make_plant(fw: Firmware | None, p: PlantParams, dist: Disturbances | None = None) -> Plant:
+    """The C-integrated plant where the host library is there, else plant_sim's own."""
+    return CPlant(fw, p, dist) if fw is not None else Plant(p, dist)

@@ -1,0 +1,77 @@
+"""``CPlant`` (RK4 in firmware/host/bench_plant.c) gives plant_sim's doubles bit for bit: after
+every advance the state, the time and the start rate are the same 64-bit patterns as Plant's, for
+every built-in scenario's disturbances (none, jerk step, force step, compound: sine + noise + step),
+both leakage forms, with and without the spool lag, for random commands (inside and beyond the
+current limit), period lengths and substep counts; and a piston leaving its stroke raises the
+same PlantLimitError."""
+
+from __future__ import annotations
+
+import math
+import re
+import struct
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from ecu_emulator.bench import host_c
+from ecu_emulator.bench.common import initial_state
+from ecu_emulator.bench.plant_c import CPlant
+from ecu_emulator.ecu.sil.ffi import Firmware
+from ecu_emulator.scenario import BUILTIN
+from plant_sim.plant import Plant, PlantLimitError
+
+
+@pytest.fixture(scope="module")
+def fw() -> Firmware:
+    f = host_c.load()
+    if f is None:
+        pytest.skip("no C compiler: the host library cannot be built")
+    return f
+
+
+def bits(v: list[float] | tuple[float, ...]) -> bytes:
+    return struct.pack(f"<{len(v)}d", *v)
+
+
+STEPS = st.lists(
+    st.tuples(
+        st.one_of(st.floats(-0.2, 0.2), st.floats(-8.0, 8.0)),  # command, A (u_max is 2.5 A)
+        st.one_of(st.sampled_from([1e-3, 4.7e-4, 5.3e-4, 1e-2]), st.floats(1e-6, 3e-3)),  # period, s
+        st.integers(1, 4),  # substeps
+    ),
+    min_size=1,
+    max_size=60,
+)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.sampled_from(sorted(BUILTIN)), st.sampled_from([0.0, 2e-3]), STEPS)
+def test_c_rk4_gives_the_same_doubles_as_plant_sim(
+    fw: Firmware, name: str, tau: float, steps: list[tuple[float, float, int]]
+) -> None:
+    sc = BUILTIN[name]
+    p = sc.plant.with_(tau_sv=tau)
+    ref, c = Plant(p, sc.build_disturbances()), CPlant(fw, p, sc.build_disturbances())
+    s0 = initial_state(sc)
+    ref.set_state(s0, 0.9)  # the jerk and force steps switch on at 1 s
+    c.set_state(s0, 0.9)
+    for u, period, n in steps:
+        try:
+            ref.advance(u, period, n)
+        except PlantLimitError as exc:
+            with pytest.raises(PlantLimitError, match=re.escape(str(exc))):
+                c.advance(u, period, n)
+            return
+        c.advance(u, period, n)
+        assert bits(c.s) == bits(ref.s)
+        assert c.t == ref.t
+        assert bits(c.start_rate) == bits(ref.start_rate)
+        if not all(map(math.isfinite, ref.s)):
+            return
+
+
+def test_both_leakage_forms_are_covered() -> None:
+    forms = {sc.plant.leakage for sc in BUILTIN.values()}
+    assert forms == {"remark2", "physical"}
