@@ -169,6 +169,7 @@ def parts_us(frames_per_period: float, actuation_us: float) -> dict[str, float]:
     """Each part of one SIL period over the bus, timed alone (this tree)."""
     from ecu_emulator.bench import host_c
     from ecu_emulator.bench.common import initial_state, reference
+    from ecu_emulator.bench.plant_c import make_plant
     from ecu_emulator.bench.plant_codec import CPlantCodec
     from ecu_emulator.canbus import codec
     from ecu_emulator.config import DEFAULT
@@ -176,14 +177,13 @@ def parts_us(frames_per_period: float, actuation_us: float) -> dict[str, float]:
     from ecu_emulator.ecu.sil.can_layer import CCanLayer
     from ecu_emulator.ecu.sil.task import SilEcu
     from ecu_emulator.scenario import BUILTIN
-    from plant_sim.plant import Plant
     from plant_sim.sensors import Measurement
 
     fw = host_c.load()
     if fw is None:
         raise RuntimeError("the parts need the host library (a C compiler)")
     sc = BUILTIN["step"]
-    plant = Plant(sc.plant, sc.build_disturbances())
+    plant = make_plant(fw, sc.plant, sc.build_disturbances())  # as the bench integrates it
     s0 = initial_state(sc)
     dt = 1e-3 / sc.plant_substeps
     # the plant is integrated from the sample to the command's arrival and on to the next sample,

@@ -29,7 +29,10 @@ def c_frame_bits(fw: Firmware) -> FrameBits:
     bits = fw.lib.bench_frame_bits
 
     def frame_bits(frame_id: int, data: bytes) -> int:
-        n = bits(frame_id, data, len(data)) if 0 <= frame_id <= 0x7FF else 0
+        try:
+            n: int = bits(frame_id, data, len(data))
+        except OverflowError:  # a negative id
+            n = 0
         return n if n else codec.frame_bits(frame_id, data)  # 0: refused; the reference says why
 
     return frame_bits

@@ -63,12 +63,11 @@ class CPlant(Plant):
                 fb[i] = force(t)
             if jerk is not None:
                 jb[i] = jerk(t)
-        sb, rate = self._sbuf, self._rate
-        s = self.s
-        sb[0], sb[1], sb[2], sb[3], sb[4] = s[0], s[1], s[2], s[3], s[4]
+        sb, rate, unpack = self._sbuf, self._rate, self._ffi.unpack
+        sb[0:5] = self.s
         self._rk4(self._c, sb, u_cmd, h, substeps, self._fbuf, self._jbuf, rate)
-        self.start_rate = (rate[0], rate[1], rate[2], rate[3], rate[4])
-        self.s = s = [sb[0], sb[1], sb[2], sb[3], sb[4]]
+        self.start_rate = tuple(unpack(rate, 5))
+        self.s = s = unpack(sb, 5)
         self.t = t
         if abs(s[0]) > self.p.x_stroke:
             raise PlantLimitError(f"piston left its stroke: x_L = {s[0]:.4f} m at t = {t:.4f} s")

@@ -45,6 +45,8 @@ class SilUnsupportedError(ValueError):
 
 _POW2 = tuple(2.0**f for f in range(64))
 _INV = tuple(2.0**-f for f in range(64))  # exact inverses: x * 2^-f == x / 2^f
+_S_X, _S_W, _S_PL = _INV[Q_X], _INV[Q_W], _INV[Q_PL]  # the output scales, read once
+_S_Z0, _S_Z1, _S_Z2, _S_Z3 = (_INV[f] for f in Q_Z)
 
 
 def q(value: float, frac: int) -> int:
@@ -161,18 +163,19 @@ class SilEcu:
         oz = o.z
         flags = o.flags
         mode = int(o.mode)
+        # positional, in EcuOutput's field order: u, k, xi1, clamped, saturated, z, w, w_d, P_L, mode, horizon
         return EcuOutput(
-            u=o.u_nA * 1e-9,
-            k=math.nan if mode == MODE_FAULT else o.k * _INV[Q_X],
-            xi1=o.xi1 * _INV[Q_X],
-            clamped=bool(flags & FLAG_BARRIER),
-            saturated=bool(flags & FLAG_U_SAT),
-            z=(oz[0] * _INV[Q_Z[0]], oz[1] * _INV[Q_Z[1]], oz[2] * _INV[Q_Z[2]], oz[3] * _INV[Q_Z[3]]),
-            w=o.w * _INV[Q_W],
-            w_d=o.w_d * _INV[Q_W],
-            P_L=o.P_L * _INV[Q_PL],
-            mode=mode,
-            horizon_us=int(o.horizon_us),
+            o.u_nA * 1e-9,
+            math.nan if mode == MODE_FAULT else o.k * _S_X,
+            o.xi1 * _S_X,
+            bool(flags & FLAG_BARRIER),
+            bool(flags & FLAG_U_SAT),
+            (oz[0] * _S_Z0, oz[1] * _S_Z1, oz[2] * _S_Z2, oz[3] * _S_Z3),
+            o.w * _S_W,
+            o.w_d * _S_W,
+            o.P_L * _S_PL,
+            mode,
+            int(o.horizon_us),
         )
 
     @property
