@@ -6,6 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from plant_sim.value_type import value_type
+
 
 @dataclass(frozen=True, slots=True)
 class SensorSpec:
@@ -25,7 +27,7 @@ class SensorSuite:
     pressure: SensorSpec = SensorSpec()
 
 
-@dataclass(frozen=True, slots=True)
+@value_type
 class Measurement:
     x_L: float  # m
     P_p: float  # Pa

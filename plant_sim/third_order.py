@@ -20,9 +20,9 @@ tests, the observers and the controllers.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 from plant_sim.params import PlantParams
+from plant_sim.value_type import value_type
 
 
 def _sqrt0(v: float) -> float:
@@ -37,7 +37,7 @@ def psi(p: PlantParams, P_p: float, P_r: float, positive: bool) -> tuple[float, 
     return _sqrt0(P_p - p.P_0), _sqrt0(p.P_s - P_r)
 
 
-@dataclass(frozen=True, slots=True)
+@value_type
 class ModelTerms:
     alpha_h: float  # s^-2
     beta_h: float  # s^-1

@@ -40,6 +40,8 @@ import cantools
 from cantools.autosar.end_to_end import compute_profile2_crc
 from cantools.database.can import Database, Message, Signal
 
+from plant_sim.value_type import value_type
+
 DBC_PATH: Final[Path] = Path(__file__).resolve().parents[2] / "dbc" / "aseha.dbc"
 
 CRC_SIGNAL: Final = "CRC"
@@ -398,7 +400,7 @@ def encode(name: str, signals: Mapping[str, SignalValue], counter: int, *, satur
     return protect(msg.name, data, counter)
 
 
-@dataclass(frozen=True, slots=True)
+@value_type
 class DecodedFrame:
     """One received frame. ``signals`` (physical values, enums as ints, without CRC and Counter)
     is filled only when the frame is accepted (``status.accepted``); ``counter`` whenever the CRC

@@ -24,13 +24,14 @@ from typing import Protocol
 
 from ecu_emulator.canbus.codec import EcuMode
 from plant_sim.sensors import Measurement
+from plant_sim.value_type import value_type
 
 __all__ = ["EcuMode"]
 
 FAULT_SATURATION = 15  # the rx_* fault fields of EcuStatus2 are 4 bits wide
 
 
-@dataclass(frozen=True, slots=True)
+@value_type
 class Reference:
     """x_d and its first three time derivatives (Assumption 3)."""
 
@@ -40,7 +41,7 @@ class Reference:
     j: float
 
 
-@dataclass(frozen=True, slots=True)
+@value_type
 class Echo:
     """What a sample says of the valve command in effect at its sampling instant."""
 
@@ -48,7 +49,7 @@ class Echo:
     age_us: int | None  # how long it had been in effect, us (None: unknown)
 
 
-@dataclass(frozen=True, slots=True)
+@value_type
 class TaskInput:
     """One release of the ECU task."""
 
@@ -59,7 +60,7 @@ class TaskInput:
     echo: Echo | None = None
 
 
-@dataclass(frozen=True, slots=True)
+@value_type
 class EcuOutput:
     u: float  # A, commanded
     k: float  # m, barrier boundary (inf without one, NaN in FAULT)
@@ -83,7 +84,7 @@ class EcuAlgorithm(Protocol):
     def task(self, inp: TaskInput) -> EcuOutput: ...
 
 
-@dataclass(frozen=True, slots=True)
+@value_type
 class Sample:
     meas: Measurement
     counter: int  # alive counter of the PlantSensors frame

@@ -8,7 +8,6 @@ valve command u_k and the signals the ECU reports.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from typing import Protocol
 
 from ecu_emulator.config import ControllerParams
@@ -17,11 +16,12 @@ from ecu_emulator.ecu.interface import Reference
 from ecu_emulator.ecu.mil.observers import Estimate
 from plant_sim.sensors import Measurement
 from plant_sim.third_order import ModelTerms
+from plant_sim.value_type import value_type
 
 HALF_PI = 0.5 * math.pi
 
 
-@dataclass(frozen=True, slots=True)
+@value_type
 class ControlInput:
     t: float  # s, the sampling instant s_k of the slot
     ref: Reference  # at t + h
@@ -31,7 +31,7 @@ class ControlInput:
     h: float = 0.0  # s, prediction horizon: the command takes effect at t + h
 
 
-@dataclass(frozen=True, slots=True)
+@value_type
 class ControlOutput:
     u: float  # A, after saturation
     u_raw: float  # A, before saturation

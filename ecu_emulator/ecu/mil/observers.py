@@ -24,7 +24,6 @@ command actually applied over [kT, (k+1)T].
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
@@ -33,9 +32,10 @@ from ecu_emulator.config import ObserverParams
 from plant_sim.params import PlantParams
 from plant_sim.sensors import Measurement
 from plant_sim.third_order import ModelTerms
+from plant_sim.value_type import value_type
 
 
-@dataclass(frozen=True, slots=True)
+@value_type
 class Estimate:
     z: tuple[float, float, float, float]  # x_L (m), v (m/s), a (m/s^2), d_ext (m/s^3)
     e1: float  # y - z1, m
