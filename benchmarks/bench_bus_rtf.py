@@ -16,8 +16,12 @@ an older commit of the bench, all in one run.
    in the loop they cost more, which lands in ``rest``; ``us_pythoncan_in_loop`` is python-can's
    time measured inside one instrumented run, for comparison with the floor.
 
+4. With ``--callgrind`` (valgrind needed; a few minutes): instructions per period of each loop of
+   both trees and of the floor, counted by callgrind; these do not depend on what else the machine
+   runs, and their overhead ratio leaves out what the loop's cache misses add to python-can.
+
 Run: .venv/bin/python benchmarks/bench_bus_rtf.py [--json] [--rounds N] [--duration S]
-     [--before COMMIT | --before none]
+     [--before COMMIT | --before none] [--callgrind]
 """
 
 from __future__ import annotations
@@ -74,6 +78,73 @@ for backend in ("sil", "mil"):
             out[f"{backend}_actuation_us"] = r.extra["delay_us"]["actuation"]["median"]
 print(json.dumps(out))
 """
+
+
+# --callgrind: one loop of one tree for a given duration, or python-can send + recv of n frames
+LOOP_ONCE = r"""
+import dataclasses, sys
+from ecu_emulator.bench.no_bus import run_closed_loop
+from ecu_emulator.bench.over_bus import BusOptions, run_over_bus
+from ecu_emulator.config import DEFAULT
+from ecu_emulator.scenario import BUILTIN
+
+kind, backend, duration = sys.argv[1], sys.argv[2], float(sys.argv[3])
+sc = dataclasses.replace(BUILTIN["step"], duration=duration)
+if kind == "bus":
+    run_over_bus(sc, DEFAULT, backend=backend, opts=BusOptions())
+else:
+    run_closed_loop(sc, DEFAULT, backend=backend)
+"""
+FLOOR_ONCE = r"""
+import sys
+import can
+from ecu_emulator.canbus import codec
+
+n = int(sys.argv[1])
+a = can.Bus(interface="virtual", channel="floor", receive_own_messages=False, preserve_timestamps=True)
+b = can.Bus(interface="virtual", channel="floor", receive_own_messages=False, preserve_timestamps=True)
+frames = [codec.encode_plant_sensors(0.01, 3e6, 1.1e6, k % 16 or 1) for k in range(16)]
+msgs = [
+    can.Message(timestamp=1e-3 * i, arbitration_id=0x110, data=frames[i % 16], is_extended_id=False, channel="floor")
+    for i in range(64)
+]
+for i in range(n):
+    a.send(msgs[i % 64])
+    b.recv(timeout=0.0)
+a.shutdown()
+b.shutdown()
+"""
+
+
+def instructions(tree: Path, script: str, *args: str) -> int:
+    """Instructions the process executes (valgrind --tool=callgrind), BLAS threads off (their
+    spinning would count)."""
+    env = {**os.environ, "PYTHONPATH": str(tree), "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
+    cmd = ["valgrind", "--tool=callgrind", "--callgrind-out-file=/dev/null", sys.executable, "-c", script, *args]
+    proc = subprocess.run(cmd, cwd=tree, env=env, capture_output=True, text=True, check=False)
+    for line in proc.stderr.splitlines():
+        if "Collected :" in line:
+            return int(line.split(":")[-1])
+    raise RuntimeError(f"callgrind in {tree} failed:\n{proc.stderr[-3000:]}")
+
+
+def callgrind_figures(trees: dict[str, Path], frames_per_period: float) -> dict[str, Any]:
+    """Instructions per period of each loop (difference of a 0.7 s and a 0.2 s run over 500
+    periods, so start-up cancels) and of the floor; deterministic, unlike wall time on a shared
+    machine."""
+    out: dict[str, Any] = {}
+    for name, tree in trees.items():
+        for loop in ("bus", "nobus"):
+            for backend in ("sil", "mil"):
+                lo = instructions(tree, LOOP_ONCE, loop, backend, "0.2")
+                hi = instructions(tree, LOOP_ONCE, loop, backend, "0.7")
+                out[f"{name}_{backend}_{loop}"] = (hi - lo) / 500
+    per_frame = (instructions(ROOT, FLOOR_ONCE, "11000") - instructions(ROOT, FLOOR_ONCE, "1000")) / 10000
+    out["pythoncan_floor"] = per_frame * frames_per_period
+    out["overhead_ratio"] = (out["now_sil_bus"] - out["now_sil_nobus"]) / out["pythoncan_floor"]
+    if "before_sil_bus" in out:
+        out["before_overhead_ratio"] = (out["before_sil_bus"] - out["before_sil_nobus"]) / out["pythoncan_floor"]
+    return out
 
 
 def median_us(f: Callable[[], object], number: int, repeat: int = 7) -> float:
@@ -254,6 +325,9 @@ def main() -> None:
     ap.add_argument("--rounds", type=int, default=5, help="repetitions of each loop and tree (median)")
     ap.add_argument("--duration", type=float, default=4.0, help="simulated seconds of each run")
     ap.add_argument("--before", default=BEFORE, help="commit to compare with, or 'none'")
+    ap.add_argument(
+        "--callgrind", action="store_true", help="also count instructions per period under valgrind (minutes)"
+    )
     a = ap.parse_args()
     tmp = Path(tempfile.mkdtemp(prefix="aseha-bench-"))
     old: Path | None = None
@@ -266,6 +340,8 @@ def main() -> None:
             new_runs.append(run_loops(ROOT, a.duration))
             if old is not None:
                 old_runs.append(run_loops(old, a.duration))
+        trees = {"now": ROOT} | ({"before": old} if old is not None else {})
+        counted = callgrind_figures(trees, new_runs[0]["sil_frames_per_period"]) if a.callgrind else None
     finally:
         if old is not None:
             subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(old)], check=False)
@@ -301,6 +377,8 @@ def main() -> None:
         res["same_metrics"] = all(
             json.dumps(old_runs[0][f"{k}_metrics"]) == json.dumps(new_runs[0][f"{k}_metrics"]) for k in loops
         )
+    if counted is not None:
+        res["instructions_per_period"] = counted
     if a.json:
         print(json.dumps(res))
         return
@@ -317,6 +395,10 @@ def main() -> None:
             was = res["before"][f"us_per_period_{k}"]
             print(f"    {k:<10} {was:7.1f} -> {new[k]:7.1f} us  x{res['speedup'][k]:.2f}")
         print(f"  metrics identical to {a.before}: {res['same_metrics']}")
+    if counted is not None:
+        print("  instructions per period (callgrind):")
+        for k, v in counted.items():
+            print(f"    {k:<24} {v:12.2f}" if "ratio" in k else f"    {k:<24} {v:12.0f}")
 
 
 if __name__ == "__main__":

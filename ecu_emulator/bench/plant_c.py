@@ -50,19 +50,16 @@ class CPlant(Plant):
         else:
             self._buffers(substeps)
             fb, jb = self._fbuf, self._jbuf
-            i = 0
+            times = []
             for _ in range(substeps):  # t_j, t_j + h/2; the last stage's t_j + h is t_(j+1)
-                for tt in (t, t + h2):
-                    if force is not None:
-                        fb[i] = force(tt)
-                    if jerk is not None:
-                        jb[i] = jerk(tt)
-                    i += 1
+                times.append(t)
+                times.append(t + h2)
                 t += h
+            times.append(t)
             if force is not None:
-                fb[i] = force(t)
+                fb[0 : len(times)] = [force(tt) for tt in times]
             if jerk is not None:
-                jb[i] = jerk(t)
+                jb[0 : len(times)] = [jerk(tt) for tt in times]
         sb, rate, unpack = self._sbuf, self._rate, self._ffi.unpack
         sb[0:5] = self.s
         self._rk4(self._c, sb, u_cmd, h, substeps, self._fbuf, self._jbuf, rate)

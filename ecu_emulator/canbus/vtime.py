@@ -254,9 +254,18 @@ class CanMedium:
                 got_frames.append((node, got, sof_us if own else t_us))
                 if own:
                     break
-        if len(got_frames) == 1 and self._direct(got_frames[0], t_us):
+        if len(got_frames) == 1:
             node, got, sof = got_frames[0]
-            self.handlers[node](t_us, got, sof)  # its delivery event would run next: run it here
+            if (
+                node not in self.faults
+                and not self.latency_us.get((node, got.arbitration_id))
+                and self.sched.nothing_due(t_us, PRIO_DELIVER)
+            ):
+                # no latency, no fault pipeline, nothing due before it: its delivery event would
+                # be the next one to run, so it runs here
+                self.handlers[node](t_us, got, sof)
+            else:
+                self._receive(node, got, t_us, sof)
         else:
             for node, got, sof in got_frames:
                 self._receive(node, got, t_us, sof)
@@ -266,16 +275,6 @@ class CanMedium:
             self.sched.at(t_us, self._arbitrate_cb, PRIO_ARB)
         else:
             self._busy = False
-
-    def _direct(self, got: tuple[str, can.Message, int], t_us: int) -> bool:
-        """Whether a frame read at ``t_us`` goes to its receiver at once (no latency, no fault
-        pipeline, no other event due before its delivery)."""
-        node, msg, _ = got
-        return (
-            node not in self.faults
-            and not self.latency_us.get((node, msg.arbitration_id))
-            and self.sched.nothing_due(t_us, PRIO_DELIVER)
-        )
 
     def _receive(self, node: str, got: can.Message, t_us: int, sof_us: int) -> None:
         """A frame read by ``node``'s port at ``t_us``: through the stream's latency and the
