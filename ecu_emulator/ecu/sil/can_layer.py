@@ -45,7 +45,6 @@ class CCanLayer:
             raise RuntimeError("ecu_can_t layout of the cdef does not match the library")
         self._out = self.ffi.new("uint8_t[8]")
         self._latest: Sample | None = None
-        self._rx = self.lib.ecu_can_rx
         self._mailbox = self.ecu.mailbox
 
     @property
@@ -60,7 +59,7 @@ class CCanLayer:
     def rx(self, t_us: int, frame_id: int, data: bytes) -> Sample | None:
         n = len(data)
         buf = data if n == 8 else (data + bytes(8))[:8]  # the C reads 8 bytes (checks the DLC first)
-        if self._rx(self.ecu, frame_id, n & 0xFF, buf, t_us % U32) != ACCEPTED:
+        if self.lib.ecu_can_rx(self.ecu, frame_id, n & 0xFF, buf, t_us % U32) != ACCEPTED:
             return None
         self._latest = self._sample(self._mailbox, t_us)
         return self._latest
