@@ -174,7 +174,7 @@ misra:
 CLANG_FORMAT ?= clang-format
 # aseha_config_default.c is generated (tools/gen_fw_config.py --check keeps it current)
 FORMAT_FILES := $(filter-out $(SRC_DIR)/aseha_config_default.c,\
-                  $(sort $(wildcard $(SRC_DIR)/*.[ch] $(TEST_DIR)/*.[ch])))
+                  $(sort $(wildcard $(SRC_DIR)/*.[ch] $(TEST_DIR)/*.[ch] $(HOST_SRC_DIR)/*.[ch])))
 
 format:
 	$(CLANG_FORMAT) -i $(FORMAT_FILES)

@@ -30,13 +30,17 @@ typedef struct
 
 static void stuff_bit(stuffer_t *s, uint32_t bit)
 {
-    if (bit == s->last) {
+    if (bit == s->last)
+    {
         s->run++;
-    } else {
+    }
+    else
+    {
         s->last = bit;
         s->run = 1u;
     }
-    if (s->run == 5u) {
+    if (s->run == 5u)
+    {
         s->stuff++;
         s->last = bit ^ 1u;
         s->run = 1u;
@@ -45,26 +49,31 @@ static void stuff_bit(stuffer_t *s, uint32_t bit)
 
 uint32_t bench_frame_bits(uint32_t frame_id, const uint8_t *data, uint32_t length)
 {
-    if ((frame_id > 0x7FFu) || (length > 8u)) {
+    if ((frame_id > 0x7FFu) || (length > 8u))
+    {
         return 0u;
     }
     /* SOF (0), 11-bit id, RTR (0), IDE (0), r0 (0), 4-bit DLC: 19 bits, then the data, MSB first */
     uint32_t head = (frame_id << 7) | length;
     stuffer_t s = {2u, 0u, 0u};
     uint32_t crc = 0u;
-    for (uint32_t i = 0u; i < 19u; i++) {
+    for (uint32_t i = 0u; i < 19u; i++)
+    {
         uint32_t bit = (head >> (18u - i)) & 1u;
         crc = crc15_bit(crc, bit);
         stuff_bit(&s, bit);
     }
-    for (uint32_t b = 0u; b < length; b++) {
-        for (uint32_t i = 0u; i < 8u; i++) {
+    for (uint32_t b = 0u; b < length; b++)
+    {
+        for (uint32_t i = 0u; i < 8u; i++)
+        {
             uint32_t bit = ((uint32_t)data[b] >> (7u - i)) & 1u;
             crc = crc15_bit(crc, bit);
             stuff_bit(&s, bit);
         }
     }
-    for (uint32_t i = 0u; i < 15u; i++) {
+    for (uint32_t i = 0u; i < 15u; i++)
+    {
         stuff_bit(&s, (crc >> (14u - i)) & 1u);
     }
     /* + CRC delimiter, ACK slot and delimiter, EOF (7), interframe space (3) */
@@ -74,8 +83,8 @@ uint32_t bench_frame_bits(uint32_t frame_id, const uint8_t *data, uint32_t lengt
 static const e2e_p02_config_t SENSORS_E2E = ASEHA_PLANT_SENSORS_E2E_P02_CONFIG;
 static const e2e_p02_config_t VALVE_E2E = ASEHA_VALVE_COMMAND_E2E_P02_CONFIG;
 
-void bench_plant_sensors_encode(int32_t x_l, uint16_t p_p, uint16_t p_r, uint8_t cmd_counter, uint8_t cmd_age,
-                                uint8_t counter, uint8_t *out)
+void bench_plant_sensors_encode(int32_t x_l, uint16_t p_p, uint16_t p_r, uint8_t cmd_counter,
+                                uint8_t cmd_age, uint8_t counter, uint8_t *out)
 {
     struct aseha_plant_sensors_t msg;
     (void)aseha_plant_sensors_init(&msg);
@@ -91,11 +100,13 @@ void bench_plant_sensors_encode(int32_t x_l, uint16_t p_p, uint16_t p_r, uint8_t
 int32_t bench_valve_command_decode(const uint8_t *data, uint32_t length, int32_t *u, uint8_t *mode,
                                    uint8_t *sensor_counter, uint8_t *counter)
 {
-    if (length != ASEHA_VALVE_COMMAND_LENGTH) {
+    if (length != ASEHA_VALVE_COMMAND_LENGTH)
+    {
         return BENCH_VALVE_WRONG_DLC;
     }
     *counter = (uint8_t)(data[1] & E2E_P02_COUNTER_MASK);
-    if (e2e_p02_compute_crc(&VALVE_E2E, data) != data[0]) {
+    if (e2e_p02_compute_crc(&VALVE_E2E, data) != data[0])
+    {
         return BENCH_VALVE_CRC_ERROR;
     }
     struct aseha_valve_command_t msg;

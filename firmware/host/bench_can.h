@@ -38,8 +38,8 @@ uint32_t bench_frame_bits(uint32_t frame_id, const uint8_t *data, uint32_t lengt
  *         to the DBC ranges by the caller), E2E-protected with alive counter @p counter.
  * @param[out] out  8 bytes.
  */
-void bench_plant_sensors_encode(int32_t x_l, uint16_t p_p, uint16_t p_r, uint8_t cmd_counter, uint8_t cmd_age,
-                                uint8_t counter, uint8_t *out);
+void bench_plant_sensors_encode(int32_t x_l, uint16_t p_p, uint16_t p_r, uint8_t cmd_counter,
+                                uint8_t cmd_age, uint8_t counter, uint8_t *out);
 
 /**
  * @brief  Check (DLC 8, E2E CRC) and unpack one ValveCommand frame; the alive-counter sequence

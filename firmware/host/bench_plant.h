@@ -36,8 +36,8 @@ typedef struct
  * @param[in]  jerk   the jerk disturbance at the same times, or NULL (none: nothing is added).
  * @param[out] start_rate  the derivative at the start (the first stage), 5 values.
  */
-void bench_plant_rk4(const bench_plant_t *p, double *s, double u_cmd, double h, uint32_t n, const double *force,
-                     const double *jerk, double *start_rate);
+void bench_plant_rk4(const bench_plant_t *p, double *s, double u_cmd, double h, uint32_t n,
+                     const double *force, const double *jerk, double *start_rate);
 
 #ifdef __cplusplus
 }
