@@ -9,7 +9,7 @@
 #   make check-nofloat  fail if floating point can reach the M4 firmware (see below)
 #   make size           arm-none-eabi-size of the M4 objects and of the gc-linked image
 #   make misra          cppcheck + MISRA C:2012 addon on src/ (see MISRA.md)
-#   make format         clang-format -i on src/ and tests/ (.clang-format; not the generated
+#   make format         clang-format -i on src/, tests/ and host/ (.clang-format; not the generated
 #                       generated/ and src/aseha_config_default.c)
 #   make format-check   fail if clang-format would change a file of src/ or tests/
 #   make clean
