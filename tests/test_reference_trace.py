@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from ecu_emulator.bench import host_c
 from ecu_emulator.bench.over_bus import BusOptions, run_over_bus
 from ecu_emulator.config import DEFAULT
 from ecu_emulator.report.metrics import Trace
@@ -61,3 +62,14 @@ def test_seeded_step_run_reproduces_its_reference_bus_log_and_trace(backend: str
         f"{backend}: the trace of the reference run changed. If this is a deliberate change of "
         "behaviour, update REFERENCE in this file and say why in the commit; a pure speed-up must not change it."
     )
+
+
+@pytest.mark.parametrize("backend", sorted(REFERENCE))
+def test_the_python_references_give_the_same_run(backend: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Without the host helpers (as on a machine that cannot build them) the plant's codec, its
+    RK4 and the frame length run in Python: the same bus log and trace."""
+    monkeypatch.setattr(host_c, "load", lambda: None)
+    sc = dataclasses.replace(BUILTIN["step"], duration=DURATION_S)
+    r = run_over_bus(sc, DEFAULT, backend=backend, opts=BusOptions(log_dir=tmp_path))
+    log_hash = hashlib.sha256((tmp_path / "bus.log").read_bytes()).hexdigest()
+    assert (log_hash, trace_digest(r.trace)) == REFERENCE[backend]
