@@ -231,7 +231,8 @@ def test_generator_reads_the_observer_formats_from_pabeso_h(tmp_path: Path) -> N
 
 
 def test_firmware_c_style_is_clang_formatted(tmp_path: Path) -> None:
-    """`make -C firmware format-check` (firmware/.clang-format on src/, tests/, host/) passes; a misformatted file fails."""
+    """`make -C firmware format-check` (firmware/.clang-format on src/, tests/, host/) passes; a
+    misformatted file fails."""
     sup.require_tool("make")
     sup.require_tool("clang-format")  # skips on a developer machine, fails under CI=true
     proc = firmware_build.run_make("format-check", check=False)
