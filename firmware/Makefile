@@ -9,12 +9,13 @@
 #   make check-nofloat  fail if floating point can reach the M4 firmware (see below)
 #   make size           arm-none-eabi-size of the M4 objects and of the gc-linked image
 #   make misra          cppcheck + MISRA C:2012 addon on src/ (see MISRA.md)
-#   make format         clang-format -i on src/ and tests/ (.clang-format; not the generated
+#   make format         clang-format -i on src/, tests/ and host/ (.clang-format; not the generated
 #                       generated/ and src/aseha_config_default.c)
 #   make format-check   fail if clang-format would change a file of src/ or tests/
 #   make clean
 #
-# Every src/*.c and generated/*.c (the cantools CAN codec) is picked up automatically.
+# Every src/*.c and generated/*.c (the cantools CAN codec) is picked up automatically; host/*.c
+# (helpers of the virtual bench, not firmware) go into the host library only.
 # Objects go to build/<kind>/obj/<dir>/<name>.o.
 #
 # check-nofloat fails if
@@ -28,11 +29,13 @@
 
 SRC_DIR   := src
 GEN_DIR   := generated
+HOST_SRC_DIR := host
 TEST_DIR  := tests
 BUILD     := build
 SRCS      := $(sort $(wildcard $(SRC_DIR)/*.c))
 GEN_SRCS  := $(sort $(wildcard $(GEN_DIR)/*.c))
-HDRS      := $(sort $(wildcard $(SRC_DIR)/*.h $(GEN_DIR)/*.h))
+HDRS      := $(sort $(wildcard $(SRC_DIR)/*.h $(GEN_DIR)/*.h $(HOST_SRC_DIR)/*.h))
+HOST_ONLY_SRCS := $(sort $(wildcard $(HOST_SRC_DIR)/*.c))
 TESTS     := $(sort $(wildcard $(TEST_DIR)/test_*.c))
 # test-only sources linked into every test (exact reference functions, not firmware)
 TEST_LIBS := $(TEST_DIR)/fx_ref.c
@@ -44,7 +47,7 @@ CPPFLAGS  := -I$(SRC_DIR) -I$(GEN_DIR)
 # Host (SIL) shared library.
 CC        ?= cc
 HOST_DIR  := $(BUILD)/host
-HOST_OBJS := $(patsubst %.c,$(HOST_DIR)/obj/%.o,$(ALL_SRCS))
+HOST_OBJS := $(patsubst %.c,$(HOST_DIR)/obj/%.o,$(ALL_SRCS) $(HOST_ONLY_SRCS))
 HOST_LIB  := $(HOST_DIR)/libaseha_fw.so
 REF_LIB   := $(HOST_DIR)/libfx_ref.so
 HOST_CFLAGS := $(WARN) -O2 -g -fPIC
@@ -98,12 +101,12 @@ all: host
 host: $(HOST_LIB)
 
 $(HOST_LIB): $(HOST_OBJS)
-	$(CC) -shared -o $@ $^
+	$(CC) -shared -o $@ $^ -lm
 
 ref: $(REF_LIB)
 
 $(REF_LIB): $(HOST_OBJS) $(HOST_DIR)/obj/$(TEST_DIR)/fx_ref.o
-	$(CC) -shared -o $@ $^
+	$(CC) -shared -o $@ $^ -lm
 
 $(HOST_DIR)/obj/$(TEST_DIR)/fx_ref.o: $(TEST_DIR)/fx_ref.c $(TEST_DIR)/fx_ref.h $(HDRS)
 	@mkdir -p $(@D)
@@ -112,6 +115,9 @@ $(HOST_DIR)/obj/$(TEST_DIR)/fx_ref.o: $(TEST_DIR)/fx_ref.c $(TEST_DIR)/fx_ref.h 
 $(HOST_DIR)/obj/%.o: %.c $(HDRS)
 	@mkdir -p $(@D)
 	$(CC) $(CPPFLAGS) $(HOST_CFLAGS) -c $< -o $@
+
+# the bench's plant integrator must give Python's doubles: no fused multiply-adds
+$(HOST_DIR)/obj/$(HOST_SRC_DIR)/%.o: HOST_CFLAGS += -ffp-contract=off
 
 # ---- sanitizer tests -----------------------------------------------------------------------
 test: $(TEST_BINS)
@@ -168,7 +174,7 @@ misra:
 CLANG_FORMAT ?= clang-format
 # aseha_config_default.c is generated (tools/gen_fw_config.py --check keeps it current)
 FORMAT_FILES := $(filter-out $(SRC_DIR)/aseha_config_default.c,\
-                  $(sort $(wildcard $(SRC_DIR)/*.[ch] $(TEST_DIR)/*.[ch])))
+                  $(sort $(wildcard $(SRC_DIR)/*.[ch] $(TEST_DIR)/*.[ch] $(HOST_SRC_DIR)/*.[ch])))
 
 format:
 	$(CLANG_FORMAT) -i $(FORMAT_FILES)

@@ -17,7 +17,10 @@ from typing import Any
 
 import can
 
+from ecu_emulator.bench import host_c
 from ecu_emulator.bench.common import initial_state, reference, true_d_ext
+from ecu_emulator.bench.plant_c import make_plant
+from ecu_emulator.bench.plant_codec import CPlantCodec
 from ecu_emulator.bench.plant_node import PlantNode
 from ecu_emulator.bench.trace_rows import new_row, set_status, to_trace
 from ecu_emulator.canbus import codec
@@ -28,9 +31,9 @@ from ecu_emulator.realtime.epoch import EpochSource, check_not_past, next_whole_
 from ecu_emulator.realtime.medium import WallMedium
 from ecu_emulator.realtime.stats import percentiles
 from ecu_emulator.report.metrics import compute
-from ecu_emulator.scenario import Scenario
+from ecu_emulator.scenario import Scenario, ScenarioError
 from plant_sim.params import PlantParams
-from plant_sim.plant import Plant, PlantLimitError
+from plant_sim.plant import PlantLimitError
 from plant_sim.sensors import Measurement, Sensors
 from plant_sim.third_order import ThirdOrderModel
 
@@ -78,13 +81,16 @@ def run_plant(
 ) -> dict[str, Any]:
     """Run the plant node for ``sc.duration`` from the epoch (or until ``stop``); its summary."""
     T_us = round(ps.ecu.T * 1e6)
+    if sc.faults:
+        raise ScenarioError(f"{sc.name}: [[fault]] tables act on the virtual-time bench's bus, not on a real one")
     bus = open_bus(interface, channel)
     try:
         ep = epoch() if epoch is not None else next_whole_second()
         check_not_past(ep, "the plant")
         sched = WallScheduler(ep, slowdown)
         medium = WallMedium(bus, sched)
-        plant = Plant(sc.plant, sc.build_disturbances())
+        fw = host_c.load()  # the bench's C helpers (plant RK4, codec) where they build: same results
+        plant = make_plant(fw, sc.plant, sc.build_disturbances())
         s0 = initial_state(sc)
         plant.set_state(s0)
         model = ThirdOrderModel(PlantParams())
@@ -110,6 +116,8 @@ def run_plant(
             period_us=T_us,
             max_step_s=ps.ecu.T / sc.plant_substeps,
             on_sample=on_sample,
+            quantize_command=sc.quantize_command,
+            plant_codec=CPlantCodec(fw) if fw is not None else None,
         )
         n = round(sc.duration / ps.ecu.T)
         diverged: str | None = None
