@@ -13,7 +13,7 @@ import sys
 import time
 from collections.abc import Iterator
 from pathlib import Path
-from typing import NoReturn
+from typing import Any, NoReturn
 
 import pytest
 
@@ -93,3 +93,14 @@ def remote_channel() -> Iterator[str]:
     finally:
         srv.terminate()
         srv.wait(10)
+
+
+def host_firmware() -> Any:
+    """The host library with the bench's C helpers (``bench.host_c``), or ``missing`` without a
+    C compiler (gcc is one of the two things the project needs)."""
+    from ecu_emulator.bench import host_c
+
+    f = host_c.load()
+    if f is None:
+        missing("no C compiler: the host library with the bench's C helpers cannot be built")
+    return f

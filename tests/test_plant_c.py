@@ -12,10 +12,10 @@ import re
 import struct
 
 import pytest
+from conftest import host_firmware
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from ecu_emulator.bench import host_c
 from ecu_emulator.bench.common import initial_state
 from ecu_emulator.bench.plant_c import CPlant
 from ecu_emulator.ecu.sil.ffi import Firmware
@@ -25,10 +25,7 @@ from plant_sim.plant import Plant, PlantLimitError
 
 @pytest.fixture(scope="module")
 def fw() -> Firmware:
-    f = host_c.load()
-    if f is None:
-        pytest.skip("no C compiler: the host library cannot be built")
-    return f
+    return host_firmware()
 
 
 def bits(v: list[float] | tuple[float, ...]) -> bytes:

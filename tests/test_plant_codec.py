@@ -11,6 +11,7 @@ import math
 
 import pytest
 from cantools.autosar.end_to_end import check_profile2_crc
+from conftest import host_firmware
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -25,10 +26,7 @@ VALVE = codec.message(codec.VALVE_COMMAND)
 
 @pytest.fixture(scope="module")
 def fw() -> Firmware:
-    f = host_c.load()
-    if f is None:
-        pytest.skip("no C compiler: the host library cannot be built")
-    return f
+    return host_firmware()
 
 
 def _span(name: str) -> tuple[float, float]:
