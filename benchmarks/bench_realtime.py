@@ -47,16 +47,10 @@ def remote_server() -> Iterator[str]:
 def one(spec: PairSpec) -> dict[str, Any]:
     c_cmd = None
     if spec.ecu == "c":
-        import dataclasses
-
-        from ecu_emulator.config import load_params
+        from ecu_emulator.cli.realtime_args import scenario_and_params
         from ecu_emulator.realtime.c_ecu import c_ecu_command
-        from ecu_emulator.scenario import load_scenario
 
-        sc = dataclasses.replace(load_scenario(spec.scenario), duration=spec.duration or 6.0)
-        ps = load_params(spec.params)
-        if spec.period_us is not None:
-            ps = dataclasses.replace(ps, ecu=dataclasses.replace(ps.ecu, T=spec.period_us * 1e-6))
+        sc, ps = scenario_and_params(spec.scenario, spec.params, spec.duration, spec.period_us, spec.slowdown)
         c_cmd = c_ecu_command(sc, ps, spec.channel, round(spec.slowdown))
     r = run_pair(spec, c_cmd)
     p, e = r["plant"], r["ecu"]

@@ -77,3 +77,24 @@ def assert_costs_only_counters(clean: RunResult, dirty: RunResult, sent: list[ca
     plant_refused = sum(n for f, n in foreign["PLANT"].items() if int(f, 16) not in BENCH_IDS - {valve})
     assert dirty.extra["frames"]["rejected"] == ecu_refused + plant_refused
     assert clean.extra["frames"]["rejected"] == 0
+
+
+def check_runs_with_and_without(
+    interface: str, channel: str, duration_s: float, open_bus: Callable[[], can.BusABC]
+) -> None:
+    """The virtual-time bench (step scenario, SIL) over ``interface``:``channel`` twice, alone and
+    with another program injecting random frames on it (``open_bus`` gives that program's bus):
+    the second run costs only counters (``assert_costs_only_counters``)."""
+    import dataclasses
+
+    from ecu_emulator.bench.over_bus import BusOptions, run_over_bus
+    from ecu_emulator.config import load_params
+    from ecu_emulator.scenario import load_scenario
+
+    sc = dataclasses.replace(load_scenario("step"), duration=duration_s)
+    ps = load_params("default")
+    opts = BusOptions(interface=interface, channel=channel)
+    clean = run_over_bus(sc, ps, backend="sil", opts=opts)
+    with injecting(open_bus) as sent:
+        dirty = run_over_bus(sc, ps, backend="sil", opts=opts)
+    assert_costs_only_counters(clean, dirty, sent)

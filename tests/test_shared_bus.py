@@ -6,17 +6,13 @@ as another program on the bus would."""
 
 from __future__ import annotations
 
-import dataclasses
 import random
 
 import can
-from foreign_frames import assert_costs_only_counters, injecting, random_frame
+from foreign_frames import check_runs_with_and_without, random_frame
 
-from ecu_emulator.bench.over_bus import BusOptions, run_over_bus
 from ecu_emulator.canbus import codec
 from ecu_emulator.canbus.vtime import CanMedium, Scheduler, frame_duration_us
-from ecu_emulator.config import load_params
-from ecu_emulator.scenario import load_scenario
 
 SENSORS = codec.message(codec.PLANT_SENSORS).frame_id
 VALVE = codec.message(codec.VALVE_COMMAND).frame_id
@@ -53,10 +49,6 @@ def test_foreign_frames_on_a_shared_virtual_channel_never_shift_the_bench_frames
         assert sof == 1000 * k and t == sof + frame_duration_us("exact", SENSORS, d, medium.bitrate)
 
 def test_random_traffic_from_another_remote_client_costs_only_counters(remote_channel: str) -> None:
-    sc = dataclasses.replace(load_scenario("step"), duration=1.5)
-    ps = load_params("default")
-    opts = BusOptions(interface="remote", channel=remote_channel)
-    clean = run_over_bus(sc, ps, backend="sil", opts=opts)
-    with injecting(lambda: can.Bus(interface="remote", channel=remote_channel)) as sent:
-        dirty = run_over_bus(sc, ps, backend="sil", opts=opts)
-    assert_costs_only_counters(clean, dirty, sent)
+    check_runs_with_and_without(
+        "remote", remote_channel, 1.5, lambda: can.Bus(interface="remote", channel=remote_channel)
+    )

@@ -357,19 +357,9 @@ def test_random_traffic_from_another_socket_costs_only_counters() -> None:
     """Another program on vcan0 sends random frames (bench identifiers and others, DLC 3 or 8,
     about 100 per second) while the virtual-time bench runs over vcan0: the loop controls as well
     as without them, and each one the nodes read is refused (or ignored) and counted."""
-    from foreign_frames import assert_costs_only_counters, injecting
+    from foreign_frames import check_runs_with_and_without
 
-    from ecu_emulator.bench.over_bus import BusOptions, run_over_bus
-    from ecu_emulator.config import load_params
-    from ecu_emulator.scenario import load_scenario
-
-    sc = dataclasses.replace(load_scenario("step"), duration=DURATION_S)
-    ps = load_params("default")
-    opts = BusOptions(interface="socketcan", channel=IFACE)
-    clean = run_over_bus(sc, ps, backend="sil", opts=opts)
-    with injecting(lambda: can.Bus(interface="socketcan", channel=IFACE)) as sent:
-        dirty = run_over_bus(sc, ps, backend="sil", opts=opts)
-    assert_costs_only_counters(clean, dirty, sent)
+    check_runs_with_and_without("socketcan", IFACE, DURATION_S, lambda: can.Bus(interface="socketcan", channel=IFACE))
 
 
 # --------------------------------------------------------------------------------------------

@@ -39,16 +39,24 @@ def add_slowdown_argument(p: argparse.ArgumentParser) -> None:
 
 
 def node_setup(a: argparse.Namespace) -> tuple[Scenario, ParamSet]:
-    sc = load_scenario(a.scenario)
-    if a.duration is not None:
-        if not a.duration > 0:
-            raise ScenarioError(f"--duration must be > 0, got {a.duration}")
-        sc = dataclasses.replace(sc, duration=a.duration)
-    if not (a.slowdown >= 1.0 and math.isfinite(a.slowdown)):
-        raise ScenarioError(f"--slowdown must be a number >= 1, got {a.slowdown}")
-    ps = load_params(a.params)
-    if a.period_us is not None:
-        if not 100 <= a.period_us <= 3900:
-            raise ScenarioError(f"--period-us must be in 100..3900 (the firmware's slot length), got {a.period_us}")
-        ps = dataclasses.replace(ps, ecu=dataclasses.replace(ps.ecu, T=a.period_us * 1e-6))
+    return scenario_and_params(a.scenario, a.params, a.duration, a.period_us, a.slowdown)
+
+
+def scenario_and_params(
+    scenario: str, params: str, duration: float | None, period_us: int | None, slowdown: float = 1.0
+) -> tuple[Scenario, ParamSet]:
+    """The scenario and parameter set of a real-time run, checked (``ScenarioError`` naming the
+    option): the scenario's duration and the set's period overridden when given."""
+    sc = load_scenario(scenario)
+    if duration is not None:
+        if not duration > 0:
+            raise ScenarioError(f"--duration must be > 0, got {duration}")
+        sc = dataclasses.replace(sc, duration=duration)
+    if not (slowdown >= 1.0 and math.isfinite(slowdown)):
+        raise ScenarioError(f"--slowdown must be a number >= 1, got {slowdown}")
+    ps = load_params(params)
+    if period_us is not None:
+        if not 100 <= period_us <= 3900:
+            raise ScenarioError(f"--period-us must be in 100..3900 (the firmware's slot length), got {period_us}")
+        ps = dataclasses.replace(ps, ecu=dataclasses.replace(ps.ecu, T=period_us * 1e-6))
     return sc, ps

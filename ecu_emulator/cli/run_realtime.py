@@ -13,8 +13,6 @@ from ecu_emulator.cli.realtime_args import node_setup
 from ecu_emulator.report.outputs import json_safe
 from ecu_emulator.scenario import ScenarioError
 
-_NOT_REALTIME = ("latency_ms", "loss", "sensor_dropout", "no_delay_comp")
-
 
 def _check(a: argparse.Namespace) -> None:
     if a.bus not in ("socketcan", "remote"):

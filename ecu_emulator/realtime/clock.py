@@ -16,7 +16,6 @@ Lateness is recorded in wall microseconds.
 from __future__ import annotations
 
 import heapq
-import itertools
 import threading
 import time
 from typing import Protocol
@@ -36,8 +35,6 @@ class WallScheduler(Scheduler):
             raise ValueError(f"slowdown must be >= 1, got {slowdown}")
         self.epoch_us = epoch_us
         self.slowdown = slowdown
-        self._wheap: list[tuple[int, int, int, Action]] = []
-        self._wseq = itertools.count()
         self.lateness_us: list[int] = []  # per task event (sampling, release deadline): start - due
 
     def bench_us(self, wall_us: int) -> int:
@@ -49,7 +46,7 @@ class WallScheduler(Scheduler):
 
     def at(self, t_us: int, action: Action, prio: int = PRIO_TASK) -> None:
         """Run ``action(t_us)`` at ``t_us``; an instant already past runs at the next chance."""
-        heapq.heappush(self._wheap, (t_us, prio, next(self._wseq), action))
+        heapq.heappush(self._heap, (t_us, prio, next(self._seq), action))
 
     def run_until(self, t_end_us: int) -> None:  # the virtual-time entry point does not apply
         raise TypeError("WallScheduler runs with run_wall(end, medium)")
@@ -58,7 +55,7 @@ class WallScheduler(Scheduler):
         """Run the events due before ``t_end_us`` and the frames ``medium`` receives, in the order
         of their times (a frame received before an event's instant is handled before it, even
         when the process got to both late), until ``stop``."""
-        h = self._wheap
+        h = self._heap
         while stop is None or not stop.is_set():
             now = self.clock_us()
             medium.drain()

@@ -25,7 +25,7 @@ from ecu_emulator.ecu.factory import make_can_layer, make_ecu
 from ecu_emulator.ecu.interface import EcuMode, EcuOutput
 from ecu_emulator.realtime.clock import WallScheduler, realtime_us
 from ecu_emulator.realtime.epoch import EpochSource, check_not_past
-from ecu_emulator.realtime.medium import WallMedium
+from ecu_emulator.realtime.medium import WallMedium, rx_time_us
 from ecu_emulator.realtime.stats import percentiles
 from ecu_emulator.scenario import Scenario
 
@@ -39,10 +39,7 @@ def _epoch_from_first_sample(bus: can.BusABC, stop: threading.Event | None) -> i
         msg = bus.recv(timeout=0.1)
         if msg is None or msg.arbitration_id != _SENSORS or len(msg.data) != 8 or (msg.data[1] & 0x0F) != 1:
             continue
-        stamp = round(msg.timestamp * 1e6)
-        now = realtime_us()
-        rx = stamp if 0 <= now - stamp < 1_000_000 else now
-        return (rx // 1_000_000) * 1_000_000
+        return (rx_time_us(msg) // 1_000_000) * 1_000_000
     raise KeyboardInterrupt
 
 

@@ -25,6 +25,14 @@ class WallCounters:
     rx: int = 0  # frames received
 
 
+def rx_time_us(msg: can.Message) -> int:
+    """A received frame's time, CLOCK_REALTIME us: its kernel stamp when it has one on this clock
+    (SocketCAN), else now (the instant it was read)."""
+    now = realtime_us()
+    stamp = round(msg.timestamp * 1e6)
+    return stamp if 0 <= now - stamp < 1_000_000 else now
+
+
 class WallMedium:
     def __init__(self, bus: can.BusABC, sched: WallScheduler) -> None:
         self.bus, self.sched = bus, sched
@@ -52,9 +60,7 @@ class WallMedium:
         msg = self.bus.recv(timeout=timeout_s)
         if msg is None:
             return False
-        now = realtime_us()
-        stamp = round(msg.timestamp * 1e6)
-        rx_us = stamp if 0 <= now - stamp < 1_000_000 else now  # a kernel stamp on this clock, or now
+        rx_us = rx_time_us(msg)
         self.counters.rx += 1
         self.inbox.append((self.sched.bench_us(rx_us), rx_us, msg))
         return True
