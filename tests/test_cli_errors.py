@@ -36,6 +36,7 @@ CASES = [
     (["run", "--bus", "remote", "--channel", "127.0.0.1:1"], "127.0.0.1:1"),
     (["run", "--realtime"], "--realtime"),
     (["run", "--realtime", "--bus", "remote", "--ecu", "c"], "SocketCAN"),
+    (["run", "--realtime", "--bus", "remote", "--channel", "127.0.0.1:1", "--duration", "0.5"], "127.0.0.1:1"),
     (["run", "--ecu", "c"], "--realtime"),
     (["replay", "{missing}"], "missing.toml"),
     (["replay", "{dir}"], "directory"),

@@ -9,7 +9,9 @@ or the C virtual ECU (``ecu="c"``, firmware/targets/linux, SocketCAN only).
 
 from __future__ import annotations
 
+import contextlib
 import json
+import select
 import subprocess
 import sys
 import time
@@ -59,11 +61,17 @@ def _node_cmd(role: str, s: PairSpec) -> list[str]:
 
 
 def _wait_ready(name: str, p: subprocess.Popen[str]) -> None:
+    """Wait (at most READY_TIMEOUT_S) for the node's ``ready`` line; if it ends instead, its last
+    line of stderr says why."""
     assert p.stdout is not None
+    if not select.select([p.stdout], [], [], READY_TIMEOUT_S)[0]:
+        raise RealtimeError(f"the {name} was not ready within {READY_TIMEOUT_S:.0f} s")
     line = p.stdout.readline()
     if line.strip() != "ready":
+        with contextlib.suppress(subprocess.TimeoutExpired):
+            p.wait(timeout=10.0)
         err = p.stderr.read() if p.stderr is not None and p.poll() is not None else ""
-        last = err.strip().splitlines()[-1] if err.strip() else "no output"
+        last = err.strip().splitlines()[-1] if err.strip() else f"no ready line (got {line.strip()!r})"
         raise RealtimeError(f"the {name} did not start: {last}")
 
 
