@@ -142,6 +142,21 @@ def test_arbitration_and_bit_timing() -> None:
     assert got == [(10 + d1, 0x100, 10), (10 + d1 + d2, 0x300, 10 + d1)]
 
 
+def test_reserved_key_orders_an_event_as_if_queued_when_reserved() -> None:
+    """Events at one time and priority run in insertion order; an event queued with a key
+    reserved earlier takes the place of an event queued at the reservation."""
+    sched = Scheduler()
+    ran: list[str] = []
+    key = sched.reserve()
+    sched.at(50, lambda t: ran.append("queued after the reservation"))
+    sched.at_reserved(50, lambda t: ran.append("reserved first"), 2, key)
+    sched.at(50, lambda t: ran.append("queued last"))
+    sched.run_until(100)
+    assert ran == ["reserved first", "queued after the reservation", "queued last"]
+    with pytest.raises(ValueError, match="in the past"):
+        sched.at_reserved(10, lambda t: None, 2, sched.reserve())
+
+
 @pytest.mark.parametrize("backend", ["mil", "sil"])
 def test_bad_frames_are_rejected_counted_and_never_applied(backend: str) -> None:
     """Feed the plant node corrupted ValveCommands and the ECU node corrupted PlantSensors; the

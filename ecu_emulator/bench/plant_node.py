@@ -26,7 +26,7 @@ import can
 from ecu_emulator.bench.plant_codec import PlantCodec, PyPlantCodec
 from ecu_emulator.canbus import codec
 from ecu_emulator.canbus.medium import Medium
-from ecu_emulator.canbus.vtime import Scheduler
+from ecu_emulator.canbus.vtime import PRIO_TASK, Scheduler
 from plant_sim.plant import Plant
 from plant_sim.sensors import Measurement, Sensors
 
@@ -80,7 +80,11 @@ class PlantNode:
         self.quantize_command = quantize_command  # the valve driver's current resolution (None: as sent)
         self.cmd_counter = 0  # SensorCounter of the command in effect (0: none yet)
         self.cmd_since_us: int | None = None  # when it took effect (None: none, or the fail-safe)
-        self._hold_seq = 0
+        # one fail-safe timer, re-armed (see _hold_check): the newest command's arrival and the
+        # scheduler's order key reserved then; whether an expiry check is queued
+        self._hold_from_us = 0
+        self._hold_key = 0
+        self._hold_armed = False
         self.failsafe_us = 0  # total time spent in the valve's fail-safe
         self._failsafe_from: int | None = None
         self.actuation_delays_us: list[int] = []  # per applied command: arrival - its slot's sample
@@ -136,13 +140,22 @@ class PlantNode:
             self._failsafe_from = None
         c.applied += 1
         c.lost += f.lost
-        self._hold_seq += 1
-        seq = self._hold_seq
-        self.sched.at(t_us + self.hold_us, lambda t: self._hold_expired(t, seq))
+        self._hold_from_us = t_us
+        self._hold_key = self.sched.reserve()
+        if not self._hold_armed:
+            self._hold_armed = True
+            self.sched.at_reserved(t_us + self.hold_us, self._hold_check, PRIO_TASK, self._hold_key)
 
-    def _hold_expired(self, t_us: int, seq: int) -> None:
-        if seq != self._hold_seq:
-            return  # a newer command arrived in time
+    def _hold_check(self, t_us: int) -> None:
+        """The fail-safe timer: one queued event instead of one per command. When commands came
+        since it was armed, it moves on to the newest one's expiry, ordered by the key reserved at
+        that command's arrival: the same place in the run as an expiry event queued then, and the
+        events it skips were the ones that would have found a newer command and done nothing."""
+        due = self._hold_from_us + self.hold_us
+        if due > t_us:
+            self.sched.at_reserved(due, self._hold_check, PRIO_TASK, self._hold_key)
+            return
+        self._hold_armed = False
         self.advance_to(t_us)
         self.u = 0.0
         self.cmd_counter, self.cmd_since_us = 0, None

@@ -47,6 +47,20 @@ class Scheduler:
             raise ValueError(f"event in the past: {t_us} < {self.now_us} us")
         heapq.heappush(self._heap, (t_us, prio, next(self._seq), action))
 
+    def reserve(self) -> int:
+        """An insertion-order key taken now, for an event queued later with ``at_reserved``: that
+        event ties with others as if it had been queued at this moment. A node re-arming one
+        timer uses it so that the event it queues late takes the place the event it stands for
+        would have had."""
+        return next(self._seq)
+
+    def at_reserved(self, t_us: int, action: Action, prio: int, key: int) -> None:
+        """``at``, ordered among equal times and priorities by ``key`` (from ``reserve``); each key
+        is used at most once."""
+        if t_us < self.now_us:
+            raise ValueError(f"event in the past: {t_us} < {self.now_us} us")
+        heapq.heappush(self._heap, (t_us, prio, key, action))
+
     def run_until(self, t_end_us: int) -> None:
         h = self._heap
         pop = heapq.heappop

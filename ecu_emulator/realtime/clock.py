@@ -48,6 +48,11 @@ class WallScheduler(Scheduler):
         """Run ``action(t_us)`` at ``t_us``; an instant already past runs at the next chance."""
         heapq.heappush(self._heap, (t_us, prio, next(self._seq), action))
 
+    def at_reserved(self, t_us: int, action: Action, prio: int, key: int) -> None:
+        """``at`` with an insertion-order key from ``reserve``; an instant already past runs at
+        the next chance."""
+        heapq.heappush(self._heap, (t_us, prio, key, action))
+
     def run_until(self, t_end_us: int) -> None:  # the virtual-time entry point does not apply
         raise TypeError("WallScheduler runs with run_wall(end, medium)")
 
