@@ -31,7 +31,7 @@ import can
 
 from ecu_emulator.canbus import codec
 from ecu_emulator.canbus.medium import Medium
-from ecu_emulator.canbus.vtime import Scheduler
+from ecu_emulator.canbus.vtime import PRIO_TASK, Scheduler
 from ecu_emulator.ecu.factory import make_can_layer
 from ecu_emulator.ecu.interface import (
     CanLayer,
@@ -181,7 +181,12 @@ class EcuNode:
         if self.on_output is not None:
             self.on_output(t_us, out, sample_us)
         n = self.tasks.releases
-        self.sched.at(t_us + self.compute_us, lambda t: self._send(out, n, k))
+        if self.compute_us == 0 and self.sched.nothing_due(t_us, PRIO_TASK):
+            # the send event would be the next to run (what is left of this event queues nothing
+            # at this instant before a task): it runs here, so the order of everything is the same
+            self._send(out, n, k)
+        else:
+            self.sched.at(t_us + self.compute_us, lambda t: self._send(out, n, k))
         if self.release == "arrival":
             # the next slot is due one period after this one's sample arrived; bridge it if its
             # sample is bridge_us late (after a bridged release: one period, keeping the grid)
