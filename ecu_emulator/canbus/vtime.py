@@ -182,12 +182,15 @@ class CanMedium:
         self._frame_bits = frame_bits
         self._arbitrate_cb: Action = self._arbitrate  # bound once: one event per arbitration, per frame end
         self._finish_cb: Action = self._finish
+        self._others: dict[str, list[tuple[str, can.BusABC]]] = {}
         self.stats = BusStats()
 
     def attach(self, node: str, on_frame: FrameHandler) -> None:
         """``on_frame(t_us, msg, sof_us)``: delivery time, the frame, its start-of-frame time."""
         self.ports[node] = open_bus(self.interface, self.channel)
         self.handlers[node] = on_frame
+        # each sender's receiving ports, in attach order (the order the ports are read in)
+        self._others = {n: [(m, p) for m, p in self.ports.items() if m != n] for n in self.ports}
 
     def set_faults(self, receiver: str, pipeline: FaultPipeline) -> None:
         """Pass every frame ``receiver`` gets through ``pipeline`` (``canbus.faults``), in virtual
@@ -202,8 +205,9 @@ class CanMedium:
     def transmit(self, sender: str, arbitration_id: int, data: bytes) -> None:
         """Queue a frame in ``sender``'s controller at the current virtual time."""
         now = self.sched.now_us
-        f = Frame(arbitration_id, bytes(data), sender, now)
-        heapq.heappush(self._pending, (arbitration_id, next(self._seq), f))
+        heapq.heappush(
+            self._pending, (arbitration_id, next(self._seq), Frame(arbitration_id, bytes(data), sender, now))
+        )
         if not self._busy:
             self._busy = True
             self.sched.at(now, self._arbitrate_cb, PRIO_ARB)
@@ -213,20 +217,17 @@ class CanMedium:
         if not self._pending:
             self._busy = False
             return
-        _, _, f = heapq.heappop(self._pending)
+        f = heapq.heappop(self._pending)[2]
         st = self.stats
         wait = t_us - f.queued_us
         if wait > st.max_wait_us:
             st.max_wait_us = wait
         # the same figures as frame_bits_on_wire and frame_duration_us, the length computed once
-        if self.timing == "worst":
-            bits = frame_bits_worst_case(len(f.data))
-        else:
-            bits = self._frame_bits(f.arbitration_id, f.data)
-        dur = 0 if self.timing == "ideal" else bits * 1_000_000 // self.bitrate
+        timing = self.timing
+        bits = frame_bits_worst_case(len(f.data)) if timing == "worst" else self._frame_bits(f.arbitration_id, f.data)
         st.busy_us += bits * 1e6 / self.bitrate
         self._wire = (f, t_us)
-        self.sched.at(t_us + dur, self._finish_cb, PRIO_BUS)
+        self.sched.at(t_us if timing == "ideal" else t_us + bits * 1_000_000 // self.bitrate, self._finish_cb, PRIO_BUS)
 
     def _finish(self, t_us: int) -> None:
         """End of the frame on the wire: through python-can to every other port, then to the
@@ -234,25 +235,20 @@ class CanMedium:
         assert self._wire is not None
         f, sof_us = self._wire
         self._wire = None
+        fid, data, sender = f.arbitration_id, f.data, f.sender
         msg = can.Message(
-            timestamp=t_us * 1e-6,
-            arbitration_id=f.arbitration_id,
-            data=f.data,
-            is_extended_id=False,
-            channel=self.channel,
+            timestamp=t_us * 1e-6, arbitration_id=fid, data=data, is_extended_id=False, channel=self.channel
         )
-        fid, data = f.arbitration_id, f.data
-        self.ports[f.sender].send(msg)
+        self.ports[sender].send(msg)
         st = self.stats
         st.frames += 1
-        st.per_id[fid] = st.per_id.get(fid, 0) + 1
+        per_id = st.per_id
+        per_id[fid] = per_id.get(fid, 0) + 1
         for lst in self.listeners:
             lst.on_message_received(msg)
         got_frames: list[tuple[str, can.Message, int]] = []
         timeout = self.recv_timeout_s
-        for node, port in self.ports.items():
-            if node == f.sender:
-                continue
+        for node, port in self._others[sender]:
             # On a bus shared with other programs (remote, socketcan) the port may hold foreign
             # frames queued before this one: each is received as what it is, at this instant, and
             # the port is read until this frame comes, so a foreign frame never shifts, delays or
@@ -261,13 +257,12 @@ class CanMedium:
                 got = port.recv(timeout=timeout)
                 if got is None:
                     break  # the interface lost it: nothing to deliver
-                own = got.arbitration_id == fid and got.data == data
-                if not own:
-                    key = (node, got.arbitration_id)
-                    st.foreign[key] = st.foreign.get(key, 0) + 1
-                got_frames.append((node, got, sof_us if own else t_us))
-                if own:
+                if got.arbitration_id == fid and got.data == data:
+                    got_frames.append((node, got, sof_us))
                     break
+                key = (node, got.arbitration_id)
+                st.foreign[key] = st.foreign.get(key, 0) + 1
+                got_frames.append((node, got, t_us))
         if len(got_frames) == 1:
             node, got, sof = got_frames[0]
             if (
