@@ -142,6 +142,32 @@ def test_arbitration_and_bit_timing() -> None:
     assert got == [(10 + d1, 0x100, 10), (10 + d1 + d2, 0x300, 10 + d1)]
 
 
+def test_after_instant_runs_once_nothing_else_is_due_at_its_instant() -> None:
+    """The medium's arbitration without the heap: it runs after every event due at its instant,
+    also those queued there after it was requested, and before anything later."""
+    sched = Scheduler()
+    ran: list[tuple[int, str]] = []
+
+    def first(t: int) -> None:
+        ran.append((t, "first"))
+        sched.after_instant(lambda t: ran.append((t, "after")))
+        sched.at(t, lambda t: ran.append((t, "queued at the same instant later")), 0)
+        with pytest.raises(RuntimeError, match="already pending"):
+            sched.after_instant(lambda t: None)
+
+    sched.at(20, first)
+    sched.at(20, lambda t: ran.append((t, "task at the instant")))
+    sched.at(21, lambda t: ran.append((t, "next instant")), 0)
+    sched.run_until(100)
+    assert ran == [
+        (20, "first"),
+        (20, "queued at the same instant later"),
+        (20, "task at the instant"),
+        (20, "after"),
+        (21, "next instant"),
+    ]
+
+
 def test_reserved_key_orders_an_event_as_if_queued_when_reserved() -> None:
     """Events at one time and priority run in insertion order; an event queued with a key
     reserved earlier takes the place of an event queued at the reservation."""

@@ -41,6 +41,7 @@ class Scheduler:
         self._heap: list[tuple[int, int, int, Action]] = []
         self._seq = itertools.count()
         self.now_us = 0
+        self._after: tuple[int, Action] | None = None  # after_instant: (instant, action)
 
     def at(self, t_us: int, action: Action, prio: int = PRIO_TASK) -> None:
         if t_us < self.now_us:
@@ -61,10 +62,27 @@ class Scheduler:
             raise ValueError(f"event in the past: {t_us} < {self.now_us} us")
         heapq.heappush(self._heap, (t_us, prio, key, action))
 
+    def after_instant(self, action: Action) -> None:
+        """Run ``action`` at the current instant once nothing else is due at it: where an event of
+        the lowest priority queued now would run (the medium's arbitration, ``PRIO_ARB``), without
+        the heap. One at a time: the caller keeps at most one outstanding."""
+        if self._after is not None:
+            raise RuntimeError("an after-instant action is already pending")
+        self._after = (self.now_us, action)
+
     def run_until(self, t_end_us: int) -> None:
         h = self._heap
         pop = heapq.heappop
-        while h and h[0][0] <= t_end_us:
+        while True:
+            after = self._after
+            if after is not None and (not h or h[0][0] > after[0]):
+                # nothing left at its instant: an event at (instant, PRIO_ARB) would run now
+                self._after = None
+                self.now_us = after[0]
+                after[1](after[0])
+                continue
+            if not h or h[0][0] > t_end_us:
+                break
             t, _, _, action = pop(h)
             self.now_us = t
             action(t)
@@ -210,7 +228,7 @@ class CanMedium:
         )
         if not self._busy:
             self._busy = True
-            self.sched.at(now, self._arbitrate_cb, PRIO_ARB)
+            self.sched.after_instant(self._arbitrate_cb)
 
     def _arbitrate(self, t_us: int) -> None:
         """The bus is idle: the pending frame with the lowest identifier wins and is transmitted."""
@@ -281,7 +299,7 @@ class CanMedium:
         # frames queued until now compete at this instant; otherwise the next one queued starts
         # an arbitration at its own instant (transmit), which is the same
         if self._pending:
-            self.sched.at(t_us, self._arbitrate_cb, PRIO_ARB)
+            self.sched.after_instant(self._arbitrate_cb)
         else:
             self._busy = False
 

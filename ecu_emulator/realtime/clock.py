@@ -20,7 +20,7 @@ import threading
 import time
 from typing import Protocol
 
-from ecu_emulator.canbus.vtime import PRIO_TASK, Action, Scheduler
+from ecu_emulator.canbus.vtime import PRIO_ARB, PRIO_TASK, Action, Scheduler
 
 
 def realtime_us() -> int:
@@ -52,6 +52,10 @@ class WallScheduler(Scheduler):
         """``at`` with an insertion-order key from ``reserve``; an instant already past runs at
         the next chance."""
         heapq.heappush(self._heap, (t_us, prio, key, action))
+
+    def after_instant(self, action: Action) -> None:
+        """An event of the lowest priority at the current instant (run_wall has no instants to close)."""
+        self.at(self.now_us, action, PRIO_ARB)
 
     def run_until(self, t_end_us: int) -> None:  # the virtual-time entry point does not apply
         raise TypeError("WallScheduler runs with run_wall(end, medium)")
