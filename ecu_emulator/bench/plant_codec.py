@@ -6,7 +6,9 @@
 - ``CPlantCodec``: the generated C codec (``firmware/generated/aseha.c``) and the firmware's E2E
   (``firmware/src/e2e_p02.c``) through the SIL's one loader (``ecu.sil.ffi``), called by the
   host-only helpers of ``firmware/host/bench_can.c``. The scaling, rounding and saturation of
-  each signal are cantools' own (computed here, in Python, from the DBC), the alive-counter
+  each signal are cantools' own formulas on the DBC's numbers (read here, applied in C:
+  clamp, then round half to even of the same double, ``bench_plant_sensors_encode_si``; a NaN
+  goes to the reference's check, which names the signal), the alive-counter
   sequence is the same ``codec.E2EReceiver``, and any frame the C does not accept (unknown id,
   DLC, CRC) is decoded by the reference itself, so its status and reason are the reference's.
   ``tests/test_plant_codec.py`` shows both byte for byte identical.
@@ -87,7 +89,7 @@ class CPlantCodec:
 
     def __init__(self, fw: Firmware) -> None:
         self.ffi, self.lib = fw.ffi, fw.lib
-        self._encode = fw.lib.bench_plant_sensors_encode
+        self._encode = fw.lib.bench_plant_sensors_encode_si
         self._decode = fw.lib.bench_valve_command_decode
         self._ok = fw.macros["BENCH_VALVE_OK"]
         self._out = self.ffi.new("uint8_t[8]")
@@ -99,6 +101,9 @@ class CPlantCodec:
         self._pp = _Scaling(_SENSORS, "P_p")
         self._pr = _Scaling(_SENSORS, "P_r")
         self._cc = _Scaling(_SENSORS, "CmdCounter")
+        self._scalings = self.ffi.new(
+            "bench_scaling_t[4]", [(c.lo, c.hi, c.scale, c.offset) for c in (self._x, self._pp, self._pr, self._cc)]
+        )
         u = _VALVE.get_signal_by_name("u")
         self._u_scale, self._u_offset = u.scale, u.offset
         self.tx = codec.E2ESender(codec.PLANT_SENSORS)
@@ -112,9 +117,9 @@ class CPlantCodec:
     def encode_sensors(self, x_L: float, P_p: float, P_r: float, cmd_counter: int, cmd_age_us: float | None) -> bytes:
         counter = self.tx.next_counter()
         age = codec.cmd_age_raw(cmd_age_us)
-        self._encode(
-            self._x.raw(x_L), self._pp.raw(P_p), self._pr.raw(P_r), self._cc.raw(cmd_counter), age, counter, self._out
-        )
+        if self._encode(self._scalings, x_L, P_p, P_r, cmd_counter, age, counter, self._out):
+            for sc, v in ((self._x, x_L), (self._pp, P_p), (self._pr, P_r), (self._cc, cmd_counter)):
+                sc.raw(v)  # a NaN: the reference's error names the signal
         return bytes(self._out)
 
     def decode(self, frame_id: int, data: bytes) -> codec.DecodedFrame:

@@ -7,6 +7,8 @@
 
 #include "bench_can.h"
 
+#include <math.h>
+
 #include "aseha.h"
 #include "aseha_e2e.h"
 #include "e2e_p02.h"
@@ -95,6 +97,39 @@ void bench_plant_sensors_encode(int32_t x_l, uint16_t p_p, uint16_t p_r, uint8_t
     msg.cmd_age = cmd_age;
     (void)aseha_plant_sensors_pack(out, &msg, ASEHA_PLANT_SENSORS_LENGTH);
     e2e_p02_protect_counter(&SENSORS_E2E, counter, out);
+}
+
+/* clamp to the range, then round((v - offset) / scale) half to even; v is not NaN */
+static double bench_raw(const bench_scaling_t *sc, double v)
+{
+    double c = v;
+    if (c < sc->minimum)
+    {
+        c = sc->minimum;
+    }
+    else if (c > sc->maximum)
+    {
+        c = sc->maximum;
+    }
+    else
+    {
+        /* inside the range: as it is */
+    }
+    return nearbyint((c - sc->offset) / sc->scale);
+}
+
+int32_t bench_plant_sensors_encode_si(const bench_scaling_t *sc, double x_l, double p_p, double p_r,
+                                      double cmd_counter, uint8_t cmd_age, uint8_t counter,
+                                      uint8_t *out)
+{
+    if (isnan(x_l) || isnan(p_p) || isnan(p_r) || isnan(cmd_counter))
+    {
+        return -1;
+    }
+    bench_plant_sensors_encode((int32_t)bench_raw(&sc[0], x_l), (uint16_t)bench_raw(&sc[1], p_p),
+                               (uint16_t)bench_raw(&sc[2], p_r),
+                               (uint8_t)bench_raw(&sc[3], cmd_counter), cmd_age, counter, out);
+    return 0;
 }
 
 int32_t bench_valve_command_decode(const uint8_t *data, uint32_t length, int32_t *u, uint8_t *mode,

@@ -6,7 +6,7 @@
  *        frame on the wire, and the plant's side of the DBC codec (PlantSensors out,
  *        ValveCommand in) on the generated codec (generated/aseha.c) and E2E profile 2
  *        (src/e2e_p02.c). The Python reference of each is ecu_emulator/canbus/codec.py
- *        (frame_bits, encode_plant_sensors, decode); tests/test_bench_c.py shows them equal.
+ *        (frame_bits, encode_plant_sensors, decode); tests/test_plant_codec.py shows them equal.
  */
 
 #ifndef BENCH_CAN_H
@@ -40,6 +40,32 @@ uint32_t bench_frame_bits(uint32_t frame_id, const uint8_t *data, uint32_t lengt
  */
 void bench_plant_sensors_encode(int32_t x_l, uint16_t p_p, uint16_t p_r, uint8_t cmd_counter,
                                 uint8_t cmd_age, uint8_t counter, uint8_t *out);
+
+/** cantools' physical -> raw conversion of one signal, saturated (encode with saturate=True). */
+typedef struct
+{
+    double minimum; /* the DBC's range, physical units */
+    double maximum;
+    double scale;   /* physical = raw * scale + offset */
+    double offset;
+} bench_scaling_t;
+
+/**
+ * @brief  One PlantSensors frame from physical values, as cantools encodes it with saturation:
+ *         each value clamped to its DBC range, then raw = round((v - offset) / scale), ties to
+ *         even (nearbyint in the default rounding mode: Python's round of the same double);
+ *         then bench_plant_sensors_encode.
+ * @param[in]  sc          scalings of x_L, P_p, P_r and CmdCounter, in that order (4).
+ * @param[in]  x_l         m; p_p, p_r in Pa; cmd_counter as a number (0..15).
+ * @param[in]  cmd_age     raw CmdAge (0..15); counter: the alive counter (0..15).
+ * @param[out] out         8 bytes (untouched on error).
+ * @return 0, or -1 when a value is NaN (the caller's reference names it).
+ * Scaling and overflow behaviour: the clamp keeps every raw value inside the DBC range, which
+ * the signals' C types hold; binary64 throughout, no fused multiply-add.
+ */
+int32_t bench_plant_sensors_encode_si(const bench_scaling_t *sc, double x_l, double p_p, double p_r,
+                                      double cmd_counter, uint8_t cmd_age, uint8_t counter,
+                                      uint8_t *out);
 
 /**
  * @brief  Check (DLC 8, E2E CRC) and unpack one ValveCommand frame; the alive-counter sequence
