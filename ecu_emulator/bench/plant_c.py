@@ -60,11 +60,11 @@ class CPlant(Plant):
                 fb[0 : len(times)] = [force(tt) for tt in times]
             if jerk is not None:
                 jb[0 : len(times)] = [jerk(tt) for tt in times]
-        sb, rate, unpack = self._sbuf, self._rate, self._ffi.unpack
+        sb, rate = self._sbuf, self._rate
         sb[0:5] = self.s
         self._rk4(self._c, sb, u_cmd, h, substeps, self._fbuf, self._jbuf, rate)
-        self.start_rate = tuple(unpack(rate, 5))
-        self.s = s = unpack(sb, 5)
+        self.start_rate = tuple(rate)  # iterating a double[5]: its 5 values, as ffi.unpack reads them
+        self.s = s = list(sb)
         self.t = t
         if abs(s[0]) > self.p.x_stroke:
             raise PlantLimitError(f"piston left its stroke: x_L = {s[0]:.4f} m at t = {t:.4f} s")
