@@ -72,3 +72,25 @@ def test_c_rk4_gives_the_same_doubles_as_plant_sim(
 def test_both_leakage_forms_are_covered() -> None:
     forms = {sc.plant.leakage for sc in BUILTIN.values()}
     assert forms == {"remark2", "physical"}
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    st.sampled_from(sorted(BUILTIN)),
+    st.sampled_from([0.0, 2e-3]),
+    st.floats(0.0, 3.0),
+    st.one_of(st.floats(-0.2, 0.2), st.floats(-8.0, 8.0)),
+    st.lists(st.floats(-1.0, 1.0), min_size=5, max_size=5),
+)
+def test_c_rhs_gives_the_same_doubles_as_plant_sim(
+    fw: Firmware, name: str, tau: float, t: float, u: float, offsets: list[float]
+) -> None:
+    """The derivative the bench records at each sample: the same 64-bit patterns as Plant.rhs, at
+    states around the initial one (pressures beyond the supply and below the tank included)."""
+    sc = BUILTIN[name]
+    p = sc.plant.with_(tau_sv=tau)
+    ref, c = Plant(p, sc.build_disturbances()), CPlant(fw, p, sc.build_disturbances())
+    s0 = initial_state(sc)
+    scale = (0.05, 0.5, 0.6 * p.P_s, 0.6 * p.P_s, 3.0)
+    s = [x + d * k for x, d, k in zip(s0, offsets, scale, strict=True)]
+    assert bits(c.rhs(t, s, u)) == bits(ref.rhs(t, s, u))

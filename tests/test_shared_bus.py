@@ -48,6 +48,7 @@ def test_foreign_frames_on_a_shared_virtual_channel_never_shift_the_bench_frames
     for k, (t, sof, d) in enumerate(own):
         assert sof == 1000 * k and t == sof + frame_duration_us("exact", SENSORS, d, medium.bitrate)
 
+
 def test_random_traffic_from_another_remote_client_costs_only_counters(remote_channel: str) -> None:
     check_runs_with_and_without(
         "remote", remote_channel, 1.5, lambda: can.Bus(interface="remote", channel=remote_channel)

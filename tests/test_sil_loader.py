@@ -31,7 +31,7 @@ _X_MAX_DEFAULT = re.compile(r"(#define\s+ECU_CAN_X_L_ABS_MAX_RAW_DEFAULT\s+\(\(i
 def test_cdef_comes_from_the_headers() -> None:
     text, macros = header_cdef(("e2e_p02.h", "ecu_can.h"))
     assert text == CAN_CDEF
-    assert "extern \"C\"" not in text and "#" not in text and "E2E_P02_DATA_ID_LIST_LEN" not in text
+    assert 'extern "C"' not in text and "#" not in text and "E2E_P02_DATA_ID_LIST_LEN" not in text
     assert "uint8_t data_id_list[16];" in text  # the macro length substituted
     assert macros["ECU_CAN_X_L_ABS_MAX_RAW_DEFAULT"] == 500_000
 

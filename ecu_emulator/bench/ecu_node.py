@@ -50,6 +50,7 @@ NAME = "ECU"
 _VALVE_ID = codec.message(codec.VALVE_COMMAND).frame_id
 _S1_ID = codec.message(codec.ECU_STATUS1).frame_id
 _S2_ID = codec.message(codec.ECU_STATUS2).frame_id
+_OWN_IDS = frozenset((_VALVE_ID, _S1_ID, _S2_ID))
 
 
 def slot_of(counter: int, latest_slot: int) -> int:
@@ -120,13 +121,14 @@ class EcuNode:
     # -- receive --------------------------------------------------------------------------------
     def on_frame(self, t_us: int, msg: can.Message, sof_us: int) -> None:
         fid = msg.arbitration_id
-        if fid in (_VALVE_ID, _S1_ID, _S2_ID):
+        if fid in _OWN_IDS:
             return  # own transmissions seen by other ports are not for the ECU
         self.rx_frames += 1
         sample = self.can.rx(t_us, fid, bytes(msg.data))
         if sample is None:
             return
-        k = slot_of(sample.counter, (t_us - self.grid_phase_us) // self.period_us)
+        latest = (t_us - self.grid_phase_us) // self.period_us
+        k = latest - ((latest - (sample.counter - 1)) % 16)  # slot_of(counter, latest), inline
         if k <= self.k_last:
             self.tasks.late += 1
             return

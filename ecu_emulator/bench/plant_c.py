@@ -1,13 +1,14 @@
 """``CPlant``: ``plant_sim.Plant`` whose RK4 runs in C (``firmware/host/bench_plant.c``, through
 the SIL's one loader), giving the very same doubles: the C evaluates Plant.rhs and Plant.advance
 operation for operation, the disturbance profiles are evaluated here, by their own Python code,
-at the stage times Plant.advance would use. Everything else (rhs for the bench's figures, jerk,
-the state as a list) is Plant's. tests/test_plant_c.py shows the states, times and start rates
+at the stage times Plant.advance would use. Plant.rhs (the bench's true rate at each sample) also runs in C; everything else (jerk, the
+state as a list) is Plant's. tests/test_plant_c.py shows the states, times and start rates
 equal bit for bit; the bench's reference traces pin whole runs.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 from ecu_emulator.ecu.sil.ffi import Firmware
@@ -29,9 +30,22 @@ class CPlant(Plant):
         self._c = c
         self._sbuf = fw.ffi.new("double[5]")
         self._rate = fw.ffi.new("double[5]")
+        self._rhs = fw.lib.bench_plant_rhs
+        self._rate_at = fw.ffi.new("double[5]")
+        self._jval = fw.ffi.new("double[1]")
+        self._jptr: Any = self._jval if self._jerk is not None else fw.ffi.NULL
         self._cap = 0
         self._fbuf: Any = fw.ffi.NULL
         self._jbuf: Any = fw.ffi.NULL
+
+    def rhs(self, t: float, s: Sequence[float], u_cmd: float) -> tuple[float, float, float, float, float]:
+        """Plant.rhs in C (the disturbances evaluated here at ``t``)."""
+        sb, out = self._sbuf, self._rate_at
+        sb[0:5] = s
+        if self._jerk is not None:
+            self._jval[0] = self._jerk(t)
+        self._rhs(self._c, sb, u_cmd, self._force(t) if self._force is not None else 0.0, self._jptr, out)
+        return tuple(out)  # type: ignore[return-value]  # five values
 
     def _buffers(self, n: int) -> None:
         if 2 * n + 1 > self._cap:

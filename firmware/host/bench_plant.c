@@ -62,6 +62,12 @@ static void rhs(const bench_plant_t *p, const double *s, double u_cmd, double f,
     out[4] = di;
 }
 
+void bench_plant_rhs(const bench_plant_t *p, const double *s, double u_cmd, double force,
+                     const double *jerk, double *out)
+{
+    rhs(p, s, u_cmd, force, jerk, out);
+}
+
 void bench_plant_rk4(const bench_plant_t *p, double *s, double u_cmd, double h, uint32_t n,
                      const double *force, const double *jerk, double *start_rate)
 {

@@ -39,6 +39,17 @@ typedef struct
 void bench_plant_rk4(const bench_plant_t *p, double *s, double u_cmd, double h, uint32_t n,
                      const double *force, const double *jerk, double *start_rate);
 
+/**
+ * @brief  Plant.rhs: the state derivative at one instant under the held command @p u_cmd.
+ * @param[in]  s      state (5 values).
+ * @param[in]  force  F_f at that instant (0.0 without a force, as Python subtracts).
+ * @param[in]  jerk   the jerk disturbance at that instant, or NULL (none: nothing is added).
+ * @param[out] out    the derivative, 5 values.
+ * Scaling and overflow behaviour: binary64, the operations of Plant.rhs in its order.
+ */
+void bench_plant_rhs(const bench_plant_t *p, const double *s, double u_cmd, double force,
+                     const double *jerk, double *out);
+
 #ifdef __cplusplus
 }
 #endif

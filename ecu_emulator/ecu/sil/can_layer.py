@@ -8,8 +8,6 @@ Raw units at this boundary are the DBC's (x_L 0.2 um, pressures 400 Pa, u 1 nA, 
 
 from __future__ import annotations
 
-from typing import Any
-
 from ecu_emulator.canbus import codec
 from ecu_emulator.ecu.interface import RxCounters, Sample
 from ecu_emulator.ecu.sil.ffi import Firmware, load_firmware
@@ -46,23 +44,27 @@ class CCanLayer:
         self._out = self.ffi.new("uint8_t[8]")
         self._latest: Sample | None = None
         self._mailbox = self.ecu.mailbox
+        self._rx = self.lib.ecu_can_rx
 
     @property
     def counters(self) -> RxCounters:
         c = self.ecu.cnt
         return RxCounters(**{name: int(getattr(c, name)) for name in _COUNTER_FIELDS})
 
-    def _sample(self, mb: Any, arrival_us: int) -> Sample:
-        meas = Measurement(mb.x_l_raw * Q_X, mb.p_p_raw * Q_P, mb.p_r_raw * Q_P)
-        return Sample(meas, int(mb.counter), arrival_us, int(mb.cmd_counter), codec.cmd_age_us(int(mb.cmd_age_raw)))
-
     def rx(self, t_us: int, frame_id: int, data: bytes) -> Sample | None:
         n = len(data)
         buf = data if n == 8 else (data + bytes(8))[:8]  # the C reads 8 bytes (checks the DLC first)
-        if self.lib.ecu_can_rx(self.ecu, frame_id, n & 0xFF, buf, t_us % U32) != ACCEPTED:
+        if self._rx(self.ecu, frame_id, n & 0xFF, buf, t_us % U32) != ACCEPTED:
             return None
-        self._latest = self._sample(self._mailbox, t_us)
-        return self._latest
+        mb = self._mailbox  # the sample the C accepted, in the DBC's raw units (cffi ints)
+        self._latest = s = Sample(
+            Measurement(mb.x_l_raw * Q_X, mb.p_p_raw * Q_P, mb.p_r_raw * Q_P),
+            mb.counter,
+            t_us,
+            mb.cmd_counter,
+            codec.cmd_age_us(mb.cmd_age_raw),
+        )
+        return s
 
     def latest(self) -> Sample | None:
         return self._latest
