@@ -1,9 +1,9 @@
-"""``CPlant``: ``plant_sim.Plant`` whose RK4 runs in C (``firmware/host/bench_plant.c``, through
-the SIL's one loader), giving the very same doubles: the C evaluates Plant.rhs and Plant.advance
-operation for operation, the disturbance profiles are evaluated here, by their own Python code,
-at the stage times Plant.advance would use. Plant.rhs (the bench's true rate at each sample) also runs in C; everything else (jerk, the
-state as a list) is Plant's. tests/test_plant_c.py shows the states, times and start rates
-equal bit for bit; the bench's reference traces pin whole runs.
+"""``CPlant``: ``plant_sim.Plant`` whose RK4 and right-hand side run in C
+(``firmware/host/bench_plant.c``, through the SIL's one loader), giving the very same doubles: the
+C evaluates Plant.rhs and Plant.advance operation for operation, the disturbance profiles are
+evaluated here, by their own Python code, at the stage times Plant.advance would use. Everything
+else (jerk, the state as a list) is Plant's. tests/test_plant_c.py shows the states, times, start
+rates and right-hand sides equal bit for bit; the bench's reference traces pin whole runs.
 """
 
 from __future__ import annotations
