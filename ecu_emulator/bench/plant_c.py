@@ -45,7 +45,7 @@ class CPlant(Plant):
         if self._jerk is not None:
             self._jval[0] = self._jerk(t)
         self._rhs(self._c, sb, u_cmd, self._force(t) if self._force is not None else 0.0, self._jptr, out)
-        return tuple(out)  # type: ignore[return-value]  # five values
+        return tuple(out)  # five doubles
 
     def _buffers(self, n: int) -> None:
         if 2 * n + 1 > self._cap:
