@@ -201,6 +201,7 @@ class CanMedium:
         self._arbitrate_cb: Action = self._arbitrate  # bound once: one event per arbitration, per frame end
         self._finish_cb: Action = self._finish
         self._others: dict[str, list[tuple[str, can.BusABC]]] = {}
+        self._plain: set[str] = set()
         self.stats = BusStats()
 
     def attach(self, node: str, on_frame: FrameHandler) -> None:
@@ -209,16 +210,24 @@ class CanMedium:
         self.handlers[node] = on_frame
         # each sender's receiving ports, in attach order (the order the ports are read in)
         self._others = {n: [(m, p) for m, p in self.ports.items() if m != n] for n in self.ports}
+        self._update_plain()
+
+    def _update_plain(self) -> None:
+        """The nodes whose frames take no latency and no fault pipeline (delivered as they end)."""
+        delayed = {n for n, _ in self.latency_us}
+        self._plain = {n for n in self.ports if n not in self.faults and n not in delayed}
 
     def set_faults(self, receiver: str, pipeline: FaultPipeline) -> None:
         """Pass every frame ``receiver`` gets through ``pipeline`` (``canbus.faults``), in virtual
         time, after the stream's fixed latency: it may drop, delay or alter it."""
         self.faults[receiver] = pipeline
+        self._update_plain()
 
     def set_latency(self, receiver: str, arbitration_id: int, latency_us: int) -> None:
         if latency_us < 0:
             raise ValueError("latency must be >= 0 us")
         self.latency_us[(receiver, arbitration_id)] = latency_us
+        self._update_plain()
 
     def transmit(self, sender: str, arbitration_id: int, data: bytes) -> None:
         """Queue a frame in ``sender``'s controller at the current virtual time."""
@@ -264,23 +273,61 @@ class CanMedium:
         per_id[fid] = per_id.get(fid, 0) + 1
         for lst in self.listeners:
             lst.on_message_received(msg)
-        got_frames: list[tuple[str, can.Message, int]] = []
-        timeout = self.recv_timeout_s
-        for node, port in self._others[sender]:
-            # On a bus shared with other programs (remote, socketcan) the port may hold foreign
-            # frames queued before this one: each is received as what it is, at this instant, and
-            # the port is read until this frame comes, so a foreign frame never shifts, delays or
-            # replaces the bench's own (a duplicate of it sent by someone else is a foreign frame).
-            while True:
-                got = port.recv(timeout=timeout)
-                if got is None:
-                    break  # the interface lost it: nothing to deliver
-                if got.arbitration_id == fid and got.data == data:
-                    got_frames.append((node, got, sof_us))
-                    break
-                key = (node, got.arbitration_id)
-                st.foreign[key] = st.foreign.get(key, 0) + 1
-                got_frames.append((node, got, t_us))
+        others = self._others[sender]
+        if len(others) == 1:
+            # the bench's two nodes: the one other port usually holds just this frame
+            node, port = others[0]
+            got = port.recv(timeout=self.recv_timeout_s)
+            if got is not None and got.arbitration_id == fid and got.data == data:
+                if node in self._plain and self.sched.nothing_due(t_us, PRIO_DELIVER):
+                    self.handlers[node](t_us, got, sof_us)  # as in _dispatch, with nothing to look up
+                else:
+                    self._dispatch([(node, got, sof_us)], t_us)
+            else:
+                self._dispatch(self._read(node, port, got, f, t_us, sof_us, []), t_us)
+        else:
+            got_frames: list[tuple[str, can.Message, int]] = []
+            for node, port in others:
+                self._read(node, port, port.recv(timeout=self.recv_timeout_s), f, t_us, sof_us, got_frames)
+            self._dispatch(got_frames, t_us)
+        # frames queued until now compete at this instant; otherwise the next one queued starts
+        # an arbitration at its own instant (transmit), which is the same
+        if self._pending:
+            self.sched.after_instant(self._arbitrate_cb)
+        else:
+            self._busy = False
+
+    def _read(
+        self,
+        node: str,
+        port: can.BusABC,
+        got: can.Message | None,
+        f: Frame,
+        t_us: int,
+        sof_us: int,
+        into: list[tuple[str, can.Message, int]],
+    ) -> list[tuple[str, can.Message, int]]:
+        """What ``node``'s port holds at the end of frame ``f``, from ``got`` (its first read) on.
+
+        On a bus shared with other programs (remote, socketcan) the port may hold foreign frames
+        queued before this one: each is received as what it is, at this instant, and the port is
+        read until this frame comes, so a foreign frame never shifts, delays or replaces the
+        bench's own (a duplicate of it sent by someone else is a foreign frame)."""
+        st = self.stats
+        while got is not None:  # None: the interface lost it, nothing to deliver
+            if got.arbitration_id == f.arbitration_id and got.data == f.data:
+                into.append((node, got, sof_us))
+                break
+            key = (node, got.arbitration_id)
+            st.foreign[key] = st.foreign.get(key, 0) + 1
+            into.append((node, got, t_us))
+            got = port.recv(timeout=self.recv_timeout_s)
+        return into
+
+    def _dispatch(self, got_frames: list[tuple[str, can.Message, int]], t_us: int) -> None:
+        """Hand the frames read at ``t_us`` on. A single frame with no latency and no fault
+        pipeline, with nothing due before a delivery at this instant, is handed over here: its
+        delivery event would be the next one to run. Otherwise each goes through ``_receive``."""
         if len(got_frames) == 1:
             node, got, sof = got_frames[0]
             if (
@@ -288,20 +335,12 @@ class CanMedium:
                 and not self.latency_us.get((node, got.arbitration_id))
                 and self.sched.nothing_due(t_us, PRIO_DELIVER)
             ):
-                # no latency, no fault pipeline, nothing due before it: its delivery event would
-                # be the next one to run, so it runs here
                 self.handlers[node](t_us, got, sof)
             else:
                 self._receive(node, got, t_us, sof)
         else:
             for node, got, sof in got_frames:
                 self._receive(node, got, t_us, sof)
-        # frames queued until now compete at this instant; otherwise the next one queued starts
-        # an arbitration at its own instant (transmit), which is the same
-        if self._pending:
-            self.sched.after_instant(self._arbitrate_cb)
-        else:
-            self._busy = False
 
     def _receive(self, node: str, got: can.Message, t_us: int, sof_us: int) -> None:
         """A frame read by ``node``'s port at ``t_us``: through the stream's latency and the
