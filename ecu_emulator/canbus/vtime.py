@@ -157,6 +157,10 @@ def _deliver(handler: FrameHandler, msg: can.Message, sof_us: int, t_us: int) ->
     handler(t_us, msg, sof_us)
 
 
+# python-can interfaces whose send() keeps nothing of the message it is given (the virtual bus
+# deep-copies it for each receiver; socketcan and remote serialize it at once)
+_SEND_COPIES = frozenset({"virtual", "socketcan", "remote"})
+
 FrameBits = Callable[[int, bytes], int]
 """Exact bits on the wire of a standard data frame (``codec.frame_bits`` or an equal function)."""
 
@@ -202,6 +206,10 @@ class CanMedium:
         self._finish_cb: Action = self._finish
         self._others: dict[str, list[tuple[str, can.BusABC]]] = {}
         self._plain: set[str] = set()
+        # the frame handed to python-can's send, refilled each time (none: a new one each time)
+        self._outgoing: can.Message | None = (
+            can.Message(is_extended_id=False, channel=channel) if interface in _SEND_COPIES else None
+        )
         self.stats = BusStats()
 
     def attach(self, node: str, on_frame: FrameHandler) -> None:
@@ -263,9 +271,13 @@ class CanMedium:
         f, sof_us = self._wire
         self._wire = None
         fid, data, sender = f.arbitration_id, f.data, f.sender
-        msg = can.Message(
-            timestamp=t_us * 1e-6, arbitration_id=fid, data=data, is_extended_id=False, channel=self.channel
-        )
+        msg = self._outgoing
+        if msg is None or self.listeners:  # a listener may keep the message: a new one each frame
+            msg = can.Message(
+                timestamp=t_us * 1e-6, arbitration_id=fid, data=data, is_extended_id=False, channel=self.channel
+            )
+        else:  # python-can's send copies or serializes it: one object, refilled, is the same frame
+            msg.timestamp, msg.arbitration_id, msg.data, msg.dlc = t_us * 1e-6, fid, bytearray(data), len(data)
         self.ports[sender].send(msg)
         st = self.stats
         st.frames += 1
