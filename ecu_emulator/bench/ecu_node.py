@@ -146,20 +146,19 @@ class EcuNode:
         if seq == self._deadline_seq:
             self._task(t_us)  # no newer sample in time: bridge the next slot
 
-    def _echo(self, k: int, s: Sample) -> Echo | None:
-        if s.cmd_age_us is None and s.cmd_counter == 0:
-            return None  # no command in effect yet (or the valve's fail-safe)
-        src = slot_of(s.cmd_counter, k - 1)
-        if src not in self._sent:
-            return None
-        return Echo(src, s.cmd_age_us)
-
     def _task(self, t_us: int) -> None:
         self.can.release(t_us)  # counts staleness
         pending, self._pending = self._pending, None
         if pending is not None:
             k, sample = pending
-            meas, echo = sample.meas, self._echo(k, sample)
+            meas = sample.meas
+            # the echo: the command in effect at the sample's instant, resolved to the newest
+            # slot < k with its SensorCounter, if a command was computed for that slot
+            if sample.cmd_age_us is None and sample.cmd_counter == 0:
+                echo = None  # no command in effect yet (or the valve's fail-safe)
+            else:
+                src = k - 1 - ((k - 1 - (sample.cmd_counter - 1)) % 16)
+                echo = Echo(src, sample.cmd_age_us) if src in self._sent else None
         elif self.started:
             k, meas, echo = self.k_last + 1, None, None
             self.tasks.bridged += 1

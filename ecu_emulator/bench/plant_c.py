@@ -35,6 +35,7 @@ class CPlant(Plant):
         self._jval = fw.ffi.new("double[1]")
         self._jptr: Any = self._jval if self._jerk is not None else fw.ffi.NULL
         self._cap = 0
+        self._x_stroke = p.x_stroke
         self._fbuf: Any = fw.ffi.NULL
         self._jbuf: Any = fw.ffi.NULL
 
@@ -62,7 +63,8 @@ class CPlant(Plant):
             for _ in range(substeps):
                 t += h
         else:
-            self._buffers(substeps)
+            if 2 * substeps + 1 > self._cap:
+                self._buffers(substeps)
             fb, jb = self._fbuf, self._jbuf
             times = []
             for _ in range(substeps):  # t_j, t_j + h/2; the last stage's t_j + h is t_(j+1)
@@ -80,7 +82,7 @@ class CPlant(Plant):
         self.start_rate = tuple(rate)  # iterating a double[5]: its 5 values, as ffi.unpack reads them
         self.s = s = list(sb)
         self.t = t
-        if abs(s[0]) > self.p.x_stroke:
+        if abs(s[0]) > self._x_stroke:
             raise PlantLimitError(f"piston left its stroke: x_L = {s[0]:.4f} m at t = {t:.4f} s")
 
 

@@ -45,6 +45,7 @@ class CCanLayer:
         self._latest: Sample | None = None
         self._mailbox = self.ecu.mailbox
         self._rx = self.lib.ecu_can_rx
+        self._note_release = self.lib.ecu_can_note_release
 
     @property
     def counters(self) -> RxCounters:
@@ -70,10 +71,8 @@ class CCanLayer:
         return self._latest
 
     def release(self, t_us: int) -> Sample | None:
-        self.lib.ecu_can_note_release(self.ecu, t_us % U32)
-        if not self.ecu.mailbox.valid:
-            return None
-        return self._latest
+        self._note_release(self.ecu, t_us % U32)
+        return self._latest if self._mailbox.valid else None
 
     def pack_valve(self, u_A: float, mode: int, sensor_counter: int | None = None) -> bytes:
         u_nA = max(-(2**31), min(2**31 - 1, round(u_A * 1e9)))
