@@ -95,7 +95,8 @@ class RxStatus(enum.Enum):
         return self in _ACCEPTED_RX
 
 
-_ACCEPTED_RX: Final = frozenset({RxStatus.OK, RxStatus.INITIAL, RxStatus.OK_SOME_LOST, RxStatus.CRC_OK})
+# a tuple: members compare by identity in C, where a set would hash each through Enum.__hash__
+_ACCEPTED_RX: Final = (RxStatus.OK, RxStatus.INITIAL, RxStatus.OK_SOME_LOST, RxStatus.CRC_OK)
 _RX_OF_E2E: Final = {
     E2EStatus.OK: RxStatus.OK,
     E2EStatus.INITIAL: RxStatus.INITIAL,
@@ -427,8 +428,10 @@ def sequence_status(name: str, counter: int, receiver: E2EReceiver | None) -> tu
     last = receiver.last_valid_counter
     e2e = receiver.check_counter(counter)
     lost = receiver.lost_data
-    if e2e is E2EStatus.OK or e2e is E2EStatus.INITIAL:
-        return _RX_OF_E2E[e2e], lost, ""
+    if e2e is E2EStatus.OK:  # the usual case, without hashing an enum
+        return RxStatus.OK, lost, ""
+    if e2e is E2EStatus.INITIAL:
+        return RxStatus.INITIAL, lost, ""
     reason = {
         E2EStatus.OK_SOME_LOST: f"{name}: counter {last} -> {counter}, {lost} frame(s) lost",
         E2EStatus.REPEATED: f"{name}: counter {counter} repeated (frozen sender or duplicate)",
