@@ -114,6 +114,8 @@ class SilEcu:
         self.inp = ffi.new("ecu_in_t *")
         self.out = ffi.new("ecu_out_t *")
         self._z0 = ffi.new("int32_t[4]")
+        self._o: Any = ffi.new("double[]", self.fw.macros["BENCH_ECU_O_N"])  # SI outputs of a release
+        self._step_si = self.fw.lib.bench_ecu_step_si
         self.fw.lib.ecu_init(self.ecu, self.cfg)
 
     def reset(self, z0: tuple[float, float, float, float]) -> None:
@@ -154,9 +156,75 @@ class SilEcu:
             i.echo_valid = i.echo_src = i.echo_age_valid = i.echo_age_us = 0
 
     def task(self, inp: TaskInput) -> EcuOutput:
-        self.quantize_inputs(inp)
-        self.fw.lib.ecu_step(self.ecu, self.inp, self.out)
-        return self.output()
+        """One release: ``quantize_inputs``, ``ecu_step`` and ``output`` in one call of the host
+        helper ``bench_ecu_step_si`` (firmware/host/bench_ecu.c: the same roundings of the same
+        doubles; tests/test_sil_boundary.py checks it against those Python references)."""
+        step = self._step_si
+        m, r, e = inp.meas, inp.ref, inp.echo
+        if e is None:
+            ev = es = eav = ea = 0
+        else:
+            ev, es = 1, e.src % U32
+            eav, ea = (0, 0) if e.age_us is None else (1, max(0, min(e.age_us, U32 - 1)))
+        o = self._o
+        if m is None:
+            step(
+                self.ecu,
+                self.inp,
+                self.out,
+                0.0,
+                0.0,
+                0.0,
+                0,
+                r.x,
+                r.v,
+                r.a,
+                r.j,
+                inp.k % U32,
+                inp.r_us % U32,
+                ev,
+                es,
+                eav,
+                ea,
+                o,
+            )
+        else:
+            step(
+                self.ecu,
+                self.inp,
+                self.out,
+                m.x_L,
+                m.P_p,
+                m.P_r,
+                1,
+                r.x,
+                r.v,
+                r.a,
+                r.j,
+                inp.k % U32,
+                inp.r_us % U32,
+                ev,
+                es,
+                eav,
+                ea,
+                o,
+            )
+        out = self.out
+        flags = out.flags
+        # positional, in EcuOutput's field order: u, k, xi1, clamped, saturated, z, w, w_d, P_L, mode, horizon
+        return EcuOutput(
+            o[0],
+            o[1],
+            o[2],
+            bool(flags & FLAG_BARRIER),
+            bool(flags & FLAG_U_SAT),
+            (o[3], o[4], o[5], o[6]),
+            o[7],
+            o[8],
+            o[9],
+            int(out.mode),
+            int(out.horizon_us),
+        )
 
     def output(self) -> EcuOutput:
         o = self.out
