@@ -1,7 +1,8 @@
 """The one cffi loader of the SIL: the host build of the firmware, bound once per build for both
 the ECU task (``ecu.sil.task``) and its CAN layer (``ecu.sil.can_layer``), and for the bench's
 host-only C helpers of ``firmware/host`` (frame length, the plant's codec and integrator:
-``bench.host_c``, ``bench.plant_codec``, ``bench.plant_c``).
+``bench.host_c``, ``bench.plant_codec``, ``bench.plant_c``; the SIL's boundary conversion of a
+release: ``ecu.sil.task``).
 
 The cdef is read from the firmware's own public headers (comments, preprocessor lines and
 ``extern "C"`` guards dropped, integer macros substituted), so the Python view of the structs

@@ -11,6 +11,9 @@ The conversion SI <-> fixed point at the boundary is the sensor / CAN quantizati
 the firmware: x_L is rounded to 1 nm, the pressures to 1 Pa (the ECU input formats: CAN carries
 multiples of 200 nm and 400 Pa, so a CAN decode is exact in them), the reference to its Q formats
 (x_d Q31 m, x_d' Q29 m/s, x_d'' Q22 m/s^2, x_d''' Q20 m/s^3); u comes back in integer nA.
+``quantize_inputs`` and ``output`` are that conversion in Python; ``task`` runs it in C, in the
+same call as ``ecu_step`` (``bench_ecu_step_si``, firmware/host/bench_ecu.c, host library only),
+with the same roundings of the same doubles (tests/test_sil_boundary.py).
 
 The firmware implements the observers PABESO, SESO, VBESO and the controllers DBLF-CFBC, FBLF,
 ABLF (CNISMC has no firmware implementation: run it with the MIL backend).
