@@ -8,8 +8,11 @@ an older commit of the bench, all in one run.
    trees see the same machine; medians of the rounds. ``wall_s`` of a run times its loop only
    (not the firmware build, not the trace's metrics).
 2. The floor: python-can ``Bus.send`` + ``recv`` on the ``virtual`` interface of the frames of one
-   period (frames per period counted in a real run, each built as the medium builds it),
-   median of repetitions; ``overhead_ratio`` = (bus - bus-free) / floor (SIL, same run).
+   period (frames per period counted in a real run, each built as the medium builds it: a
+   ``vtime.WireMessage``, whose deep copy, the virtual bus's per-receiver copy, is direct),
+   median of repetitions; ``overhead_ratio`` = (bus - bus-free) / floor (SIL, same run). The
+   same frames as plain ``can.Message`` objects cost more (``us_pythoncan_floor_plain``: python-can's
+   generic copy); the old tree sent those, so its ratio is taken against that floor.
 3. Where a period's microseconds go (SIL, this tree): each part timed alone on the objects the
    bench uses (median of repetitions), ``rest`` the remainder of the measured period (scheduler,
    nodes, trace rows, status frames, the frame objects). Parts measured alone run on warm caches:
@@ -43,6 +46,8 @@ from pathlib import Path
 from typing import Any
 
 import can
+
+from ecu_emulator.canbus.vtime import WireMessage
 
 ROOT = Path(__file__).resolve().parents[1]
 BEFORE = "3454584"  # the bench before its speed work
@@ -99,13 +104,15 @@ FLOOR_ONCE = r"""
 import sys
 import can
 from ecu_emulator.canbus import codec
+from ecu_emulator.canbus.vtime import WireMessage
 
 n = int(sys.argv[1])
+cls = WireMessage if sys.argv[2] == "wire" else can.Message
 a = can.Bus(interface="virtual", channel="floor", receive_own_messages=False, preserve_timestamps=True)
 b = can.Bus(interface="virtual", channel="floor", receive_own_messages=False, preserve_timestamps=True)
 frames = [codec.encode_plant_sensors(0.01, 3e6, 1.1e6, k % 16 or 1) for k in range(16)]
 msgs = [
-    can.Message(timestamp=1e-3 * i, arbitration_id=0x110, data=frames[i % 16], is_extended_id=False, channel="floor")
+    cls(timestamp=1e-3 * i, arbitration_id=0x110, data=frames[i % 16], is_extended_id=False, channel="floor")
     for i in range(64)
 ]
 for i in range(n):
@@ -139,11 +146,14 @@ def callgrind_figures(trees: dict[str, Path], frames_per_period: float) -> dict[
                 lo = instructions(tree, LOOP_ONCE, loop, backend, "0.2")
                 hi = instructions(tree, LOOP_ONCE, loop, backend, "0.7")
                 out[f"{name}_{backend}_{loop}"] = (hi - lo) / 500
-    per_frame = (instructions(ROOT, FLOOR_ONCE, "11000") - instructions(ROOT, FLOOR_ONCE, "1000")) / 10000
-    out["pythoncan_floor"] = per_frame * frames_per_period
+    for kind, key in (("wire", "pythoncan_floor"), ("plain", "pythoncan_floor_plain")):
+        hi = instructions(ROOT, FLOOR_ONCE, "11000", kind)
+        per_frame = (hi - instructions(ROOT, FLOOR_ONCE, "1000", kind)) / 10000
+        out[key] = per_frame * frames_per_period
     out["overhead_ratio"] = (out["now_sil_bus"] - out["now_sil_nobus"]) / out["pythoncan_floor"]
     if "before_sil_bus" in out:
-        out["before_overhead_ratio"] = (out["before_sil_bus"] - out["before_sil_nobus"]) / out["pythoncan_floor"]
+        plain = out["pythoncan_floor_plain"]  # the old tree sent plain can.Message objects
+        out["before_overhead_ratio"] = (out["before_sil_bus"] - out["before_sil_nobus"]) / plain
     return out
 
 
@@ -164,12 +174,12 @@ def run_loops(tree: Path, duration: float) -> dict[str, Any]:
     return out
 
 
-def pythoncan_floor_us(frames: list[tuple[int, bytes]], channel: str) -> float:
-    """send + recv of each frame once (as CanMedium builds and sends it), us per frame."""
+def pythoncan_floor_us(frames: list[tuple[int, bytes]], channel: str, cls: type[can.Message] = WireMessage) -> float:
+    """send + recv of each frame once (as CanMedium builds and sends it: ``cls``), us per frame."""
     a = can.Bus(interface="virtual", channel=channel, receive_own_messages=False, preserve_timestamps=True)
     b = can.Bus(interface="virtual", channel=channel, receive_own_messages=False, preserve_timestamps=True)
     msgs = [
-        can.Message(timestamp=1e-3 * i, arbitration_id=fid, data=d, is_extended_id=False, channel=channel)
+        cls(timestamp=1e-3 * i, arbitration_id=fid, data=d, is_extended_id=False, channel=channel)
         for i, (fid, d) in enumerate(frames)
     ]
 
@@ -356,15 +366,20 @@ def main() -> None:
     parts = parts_us(fpp, new_runs[0]["sil_actuation_us"])
     floor = parts["pythoncan_send_recv"]
     parts["rest"] = new["sil_bus"] - sum(parts.values())
+    floor_plain = pythoncan_floor_us(period_frames(fpp), "bench-floor-plain", can.Message) * fpp
+    in_loop = pythoncan_in_loop_us(min(a.duration, 2.0))
     res: dict[str, Any] = {
         "us_per_period_bus": new["sil_bus"],
         "us_per_period_nobus": new["sil_nobus"],
         "us_pythoncan_floor": floor,
         "overhead_ratio": (new["sil_bus"] - new["sil_nobus"]) / floor,
+        "us_pythoncan_floor_plain": floor_plain,
+        "overhead_ratio_plain_floor": (new["sil_bus"] - new["sil_nobus"]) / floor_plain,
         "rtf_bus": 1000.0 / new["sil_bus"],
         "parts": parts,
         "frames_per_period": fpp,
-        "us_pythoncan_in_loop": pythoncan_in_loop_us(min(a.duration, 2.0)),
+        "us_pythoncan_in_loop": in_loop,
+        "us_bench_own": new["sil_bus"] - new["sil_nobus"] - in_loop,  # what the bus adds beyond python-can
         "mil": {"us_per_period_bus": new["mil_bus"], "us_per_period_nobus": new["mil_nobus"]},
         "rounds": a.rounds,
         "duration_s": a.duration,
@@ -372,7 +387,8 @@ def main() -> None:
     if old_runs:
         before = {k: med(old_runs, k) for k in loops}
         res["before"] = {"commit": a.before, **{f"us_per_period_{k}": v for k, v in before.items()}}
-        res["before"]["overhead_ratio"] = (before["sil_bus"] - before["sil_nobus"]) / floor
+        # the old tree sent plain can.Message objects: its floor is theirs
+        res["before"]["overhead_ratio"] = (before["sil_bus"] - before["sil_nobus"]) / floor_plain
         res["speedup"] = {k: before[k] / new[k] for k in loops}
         res["same_metrics"] = all(
             json.dumps(old_runs[0][f"{k}_metrics"]) == json.dumps(new_runs[0][f"{k}_metrics"]) for k in loops
@@ -386,6 +402,11 @@ def main() -> None:
     print(f"  one period: bus {res['us_per_period_bus']:.1f} us, bus-free {res['us_per_period_nobus']:.1f} us")
     print(f"  python-can floor ({fpp:.2f} frames) {floor:.1f} us; in the loop {res['us_pythoncan_in_loop']:.1f} us")
     print(f"  overhead ratio (bus - bus-free) / floor = {res['overhead_ratio']:.2f} (goal <= 2)")
+    print(
+        f"  the same frames as plain can.Message: floor {floor_plain:.1f} us, "
+        f"ratio {res['overhead_ratio_plain_floor']:.2f}; the bench's own part beyond python-can "
+        f"{res['us_bench_own']:.1f} us"
+    )
     print(f"  real-time factor over the bus {res['rtf_bus']:.1f}x")
     for k, v in parts.items():
         print(f"    {k:<22} {v:7.1f} us  ({100 * v / res['us_per_period_bus']:4.1f} %)")

@@ -86,9 +86,7 @@ def main() -> None:
             a.interface, channel or "vcan0", duration=a.duration, period_us=a.period_us, ecu=a.ecu, slowdown=a.slowdown
         )
         runs = [one(spec) for _ in range(a.repeat)]
-    med = {
-        k: statistics.median(r["latency_us"][k] for r in runs) for k in ("p50", "p99", "max")
-    }
+    med = {k: statistics.median(r["latency_us"][k] for r in runs) for k in ("p50", "p99", "max")}
     res = {
         "interface": a.interface,
         "ecu": a.ecu,

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import subprocess
 import sys
@@ -15,7 +16,7 @@ from ecu_emulator.bench.no_bus import run_closed_loop
 from ecu_emulator.bench.over_bus import BusOptions, run_over_bus
 from ecu_emulator.bench.replay import replay
 from ecu_emulator.canbus import codec
-from ecu_emulator.canbus.vtime import BusUnavailableError, CanMedium, Scheduler, open_bus
+from ecu_emulator.canbus.vtime import BusUnavailableError, CanMedium, Scheduler, WireMessage, open_bus
 from ecu_emulator.cli import main
 from ecu_emulator.config import DEFAULT
 from ecu_emulator.scenario import BUILTIN
@@ -140,6 +141,20 @@ def test_arbitration_and_bit_timing() -> None:
     d1 = codec.frame_bits(0x100, lo) * 2  # us at 500 kbit/s
     d2 = codec.frame_bits(0x300, hi) * 2
     assert got == [(10 + d1, 0x100, 10), (10 + d1 + d2, 0x300, 10 + d1)]
+
+
+@pytest.mark.parametrize("data", [b"", bytes(range(8)), b"\xff\x00\x10"])
+def test_wire_message_copies_as_python_can_copies(data: bytes) -> None:
+    """The medium's message deep-copies (what the virtual bus does for each receiver) to a plain
+    can.Message equal to python-can's own copy, field for field, with a data buffer of its own."""
+    fields = dict(timestamp=1.25e-3, arbitration_id=0x110, is_extended_id=False, channel="bench", data=data)
+    mine, theirs = copy.deepcopy(WireMessage(**fields)), copy.deepcopy(can.Message(**fields))
+    assert type(mine) is can.Message
+    assert {k: getattr(mine, k) for k in can.Message.__slots__ if not k.startswith("_")} == {
+        k: getattr(theirs, k) for k in can.Message.__slots__ if not k.startswith("_")
+    }
+    original = WireMessage(**fields)
+    assert copy.deepcopy(original).data is not original.data
 
 
 def test_after_instant_runs_once_nothing_else_is_due_at_its_instant() -> None:

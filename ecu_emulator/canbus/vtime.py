@@ -157,6 +157,32 @@ def _deliver(handler: FrameHandler, msg: can.Message, sof_us: int, t_us: int) ->
     handler(t_us, msg, sof_us)
 
 
+class WireMessage(can.Message):
+    """The ``can.Message`` the medium hands to python-can's ``send``: the same message, with a
+    direct ``__deepcopy__``. The virtual interface deep-copies each frame for every receiver, and
+    python-can's generic copy deep-copies the data bytearray through ``copy``'s reduce protocol,
+    about half of what ``send`` + ``recv`` cost. The copy is a plain ``can.Message`` with every
+    field equal (the data a new bytearray; the channel, a string, shared as ``deepcopy`` would)."""
+
+    __slots__ = ()
+
+    def __deepcopy__(self, memo: dict[int, object] | None) -> can.Message:
+        return can.Message(
+            timestamp=self.timestamp,
+            arbitration_id=self.arbitration_id,
+            is_extended_id=self.is_extended_id,
+            is_remote_frame=self.is_remote_frame,
+            is_error_frame=self.is_error_frame,
+            channel=self.channel,
+            dlc=self.dlc,
+            data=bytearray(self.data),
+            is_fd=self.is_fd,
+            is_rx=self.is_rx,
+            bitrate_switch=self.bitrate_switch,
+            error_state_indicator=self.error_state_indicator,
+        )
+
+
 # python-can interfaces whose send() keeps nothing of the message it is given (the virtual bus
 # deep-copies it for each receiver; socketcan and remote serialize it at once)
 _SEND_COPIES = frozenset({"virtual", "socketcan", "remote"})
@@ -208,7 +234,7 @@ class CanMedium:
         self._plain: set[str] = set()
         # the frame handed to python-can's send, refilled each time (none: a new one each time)
         self._outgoing: can.Message | None = (
-            can.Message(is_extended_id=False, channel=channel) if interface in _SEND_COPIES else None
+            WireMessage(is_extended_id=False, channel=channel) if interface in _SEND_COPIES else None
         )
         self.stats = BusStats()
 
@@ -273,7 +299,7 @@ class CanMedium:
         fid, data, sender = f.arbitration_id, f.data, f.sender
         msg = self._outgoing
         if msg is None or self.listeners:  # a listener may keep the message: a new one each frame
-            msg = can.Message(
+            msg = WireMessage(
                 timestamp=t_us * 1e-6, arbitration_id=fid, data=data, is_extended_id=False, channel=self.channel
             )
         else:  # python-can's send copies or serializes it: one object, refilled, is the same frame
