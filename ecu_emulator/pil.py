@@ -200,13 +200,23 @@ class _RecordingLib:
         self._lib.ecu_reset(ecu, z0)
         self._add("ecu_reset", [z0[i] for i in range(4)], [ecu.mode])
 
-    def _hook_ecu_step(self, ecu: Any, i: Any, o: Any) -> None:
+    def _add_step(self, i: Any, o: Any) -> None:
+        """One ecu_step: its ecu_in_t and ecu_out_t as words."""
         args = [i.x_L_nm, i.p_p_pa, i.p_r_pa, i.x_d, i.v_d, i.a_d, i.j_d, i.k, i.r_us, i.have_sample]
         args += [i.echo_valid, i.echo_src, i.echo_age_valid, i.echo_age_us]
-        self._lib.ecu_step(ecu, i, o)
         res = [o.u_nA, o.u_raw_nA, o.k, o.xi1, *[o.z[j] for j in range(4)]]
         res += [o.w, o.w_d, o.P_L, o.gamma, o.mode, o.horizon_us, o.flags]
         self._add("ecu_step", args, res)
+
+    def _hook_ecu_step(self, ecu: Any, i: Any, o: Any) -> None:
+        self._lib.ecu_step(ecu, i, o)  # reads i only
+        self._add_step(i, o)
+
+    def _hook_bench_ecu_step_si(self, ecu: Any, i: Any, o: Any, *si_and_out: Any) -> None:
+        """SilEcu's one call (the boundary conversion around ecu_step): recorded as the ecu_step
+        it makes, with the integers it gave and got (it leaves them in i and o)."""
+        self._lib.bench_ecu_step_si(ecu, i, o, *si_and_out)
+        self._add_step(i, o)
 
     # -- CAN layer -------------------------------------------------------------------------
     def _hook_ecu_can_rx(self, ecu: Any, fid: int, dlc: int, data: Any, now: int) -> int:

@@ -46,7 +46,7 @@ typedef struct
 {
     double minimum; /* the DBC's range, physical units */
     double maximum;
-    double scale;   /* physical = raw * scale + offset */
+    double scale; /* physical = raw * scale + offset */
     double offset;
 } bench_scaling_t;
 

@@ -21,13 +21,13 @@ extern "C" {
 #endif
 
 /** Outputs of bench_ecu_step_si, in SI (indices into its @p o). */
-#define BENCH_ECU_O_U   0  /* A */
-#define BENCH_ECU_O_K   1  /* m (NaN in ECU_MODE_FAULT) */
-#define BENCH_ECU_O_XI1 2  /* m */
-#define BENCH_ECU_O_Z   3  /* 4 values: m, m/s, m/s^2, m/s^3 */
-#define BENCH_ECU_O_W   7  /* rad/s */
-#define BENCH_ECU_O_WD  8  /* rad/s */
-#define BENCH_ECU_O_PL  9  /* Pa */
+#define BENCH_ECU_O_U   0 /* A */
+#define BENCH_ECU_O_K   1 /* m (NaN in ECU_MODE_FAULT) */
+#define BENCH_ECU_O_XI1 2 /* m */
+#define BENCH_ECU_O_Z   3 /* 4 values: m, m/s, m/s^2, m/s^3 */
+#define BENCH_ECU_O_W   7 /* rad/s */
+#define BENCH_ECU_O_WD  8 /* rad/s */
+#define BENCH_ECU_O_PL  9 /* Pa */
 #define BENCH_ECU_O_N   10
 
 /**

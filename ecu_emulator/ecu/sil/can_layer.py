@@ -44,8 +44,6 @@ class CCanLayer:
         self._out = self.ffi.new("uint8_t[8]")
         self._latest: Sample | None = None
         self._mailbox = self.ecu.mailbox
-        self._rx = self.lib.ecu_can_rx
-        self._note_release = self.lib.ecu_can_note_release
 
     @property
     def counters(self) -> RxCounters:
@@ -55,7 +53,7 @@ class CCanLayer:
     def rx(self, t_us: int, frame_id: int, data: bytes) -> Sample | None:
         n = len(data)
         buf = data if n == 8 else (data + bytes(8))[:8]  # the C reads 8 bytes (checks the DLC first)
-        if self._rx(self.ecu, frame_id, n & 0xFF, buf, t_us % U32) != ACCEPTED:
+        if self.lib.ecu_can_rx(self.ecu, frame_id, n & 0xFF, buf, t_us % U32) != ACCEPTED:
             return None
         mb = self._mailbox  # the sample the C accepted, in the DBC's raw units (cffi ints)
         self._latest = s = Sample(
@@ -71,7 +69,7 @@ class CCanLayer:
         return self._latest
 
     def release(self, t_us: int) -> Sample | None:
-        self._note_release(self.ecu, t_us % U32)
+        self.lib.ecu_can_note_release(self.ecu, t_us % U32)
         return self._latest if self._mailbox.valid else None
 
     def pack_valve(self, u_A: float, mode: int, sensor_counter: int | None = None) -> bytes:

@@ -118,7 +118,6 @@ class SilEcu:
         self.out = ffi.new("ecu_out_t *")
         self._z0 = ffi.new("int32_t[4]")
         self._o: Any = ffi.new("double[]", self.fw.macros["BENCH_ECU_O_N"])  # SI outputs of a release
-        self._step_si = self.fw.lib.bench_ecu_step_si
         self.fw.lib.ecu_init(self.ecu, self.cfg)
 
     def reset(self, z0: tuple[float, float, float, float]) -> None:
@@ -162,7 +161,7 @@ class SilEcu:
         """One release: ``quantize_inputs``, ``ecu_step`` and ``output`` in one call of the host
         helper ``bench_ecu_step_si`` (firmware/host/bench_ecu.c: the same roundings of the same
         doubles; tests/test_sil_boundary.py checks it against those Python references)."""
-        step = self._step_si
+        step = self.fw.lib.bench_ecu_step_si  # looked up each time: PIL records through a stand-in lib
         m, r, e = inp.meas, inp.ref, inp.echo
         if e is None:
             ev = es = eav = ea = 0
