@@ -29,21 +29,24 @@ def gains(alpha: float, beta: float, p: float) -> Vec3:
     return l1, l2, l3
 
 
-def _rhs(v: float, a: float, eps: float, b: float, al: float, be: float, g: Vec3) -> Vec3:
-    return v + g[0] * eps, a + g[1] * eps, al * v + be * a + b + g[2] * eps
-
-
 def rk4_step(x: Vec3, eps: float, b: float, al: float, be: float, g: Vec3, h: float) -> Vec3:
-    """One classical RK4 step of length h (s) with eps, b and the terms held."""
-    _, v, a = x
-    k1 = _rhs(v, a, eps, b, al, be, g)
+    """One classical RK4 step of length h (s) with eps, b and the terms held.
+
+    The right-hand side (v + l1 eps, a + l2 eps, alpha_h v + beta_h a + b + l3 eps) is written out
+    for each stage; the innovation terms l_i eps are the same in all four."""
+    x0, v, a = x
+    l1e, l2e, l3e = g[0] * eps, g[1] * eps, g[2] * eps
+    k1x, k1v, k1a = v + l1e, a + l2e, al * v + be * a + b + l3e
     h2 = 0.5 * h
-    k2 = _rhs(v + h2 * k1[1], a + h2 * k1[2], eps, b, al, be, g)
-    k3 = _rhs(v + h2 * k2[1], a + h2 * k2[2], eps, b, al, be, g)
-    k4 = _rhs(v + h * k3[1], a + h * k3[2], eps, b, al, be, g)
+    v2, a2 = v + h2 * k1v, a + h2 * k1a
+    k2x, k2v, k2a = v2 + l1e, a2 + l2e, al * v2 + be * a2 + b + l3e
+    v3, a3 = v + h2 * k2v, a + h2 * k2a
+    k3x, k3v, k3a = v3 + l1e, a3 + l2e, al * v3 + be * a3 + b + l3e
+    v4, a4 = v + h * k3v, a + h * k3a
+    k4x, k4v, k4a = v4 + l1e, a4 + l2e, al * v4 + be * a4 + b + l3e
     h6 = h / 6.0
     return (
-        x[0] + h6 * (k1[0] + 2.0 * (k2[0] + k3[0]) + k4[0]),
-        x[1] + h6 * (k1[1] + 2.0 * (k2[1] + k3[1]) + k4[1]),
-        x[2] + h6 * (k1[2] + 2.0 * (k2[2] + k3[2]) + k4[2]),
+        x0 + h6 * (k1x + 2.0 * (k2x + k3x) + k4x),
+        v + h6 * (k1v + 2.0 * (k2v + k3v) + k4v),
+        a + h6 * (k1a + 2.0 * (k2a + k3a) + k4a),
     )

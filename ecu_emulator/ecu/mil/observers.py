@@ -80,12 +80,6 @@ def rk4_transition(A: np.ndarray, T: float) -> np.ndarray:
     return eye + M @ (eye + M @ (eye + M @ (eye + M / 4.0) / 3.0) / 2.0)
 
 
-def _rhs(
-    z2: float, z3: float, z4: float, e: float, b: float, al: float, be: float, g: tuple[float, ...]
-) -> tuple[float, float, float, float]:
-    return z2 + g[0] * e, z3 + g[1] * e, al * z2 + be * z3 + z4 + b + g[2] * e, g[3] * e
-
-
 def sampled_error_transition(alpha: float, beta: float, g: tuple[float, float, float, float], T: float) -> np.ndarray:
     """Error transition e_{k+1} = M e_k of the discrete observer (innovation held over a period).
 
@@ -159,17 +153,24 @@ class _ESO:
         _, t, est = self._held
         al, be, g, h, e = t.alpha_h, t.beta_h, est.gains, self.T, (est.e1 if held else 0.0)
         z1, z2, z3, z4 = self.z
-        k1 = _rhs(z2, z3, z4, e, b, al, be, g)
+        # RK4 on the right-hand side of eq. 10, written out per stage: (z2 + l1 w e, z3 + l2 w^2 e,
+        # alpha_h z2 + beta_h z3 + z4 + b + l3 w^3 e, l4 w^4 e); the innovation terms are the same
+        # in all four stages
+        g1e, g2e, g3e, g4e = g[0] * e, g[1] * e, g[2] * e, g[3] * e
+        k11, k12, k13 = z2 + g1e, z3 + g2e, al * z2 + be * z3 + z4 + b + g3e
         h2 = 0.5 * h
-        k2 = _rhs(z2 + h2 * k1[1], z3 + h2 * k1[2], z4 + h2 * k1[3], e, b, al, be, g)
-        k3 = _rhs(z2 + h2 * k2[1], z3 + h2 * k2[2], z4 + h2 * k2[3], e, b, al, be, g)
-        k4 = _rhs(z2 + h * k3[1], z3 + h * k3[2], z4 + h * k3[3], e, b, al, be, g)
+        y2, y3, y4 = z2 + h2 * k12, z3 + h2 * k13, z4 + h2 * g4e
+        k21, k22, k23 = y2 + g1e, y3 + g2e, al * y2 + be * y3 + y4 + b + g3e
+        y2, y3, y4 = z2 + h2 * k22, z3 + h2 * k23, z4 + h2 * g4e
+        k31, k32, k33 = y2 + g1e, y3 + g2e, al * y2 + be * y3 + y4 + b + g3e
+        y2, y3, y4 = z2 + h * k32, z3 + h * k33, z4 + h * g4e
+        k41, k42, k43 = y2 + g1e, y3 + g2e, al * y2 + be * y3 + y4 + b + g3e
         h6 = h / 6.0
         self.z = (
-            z1 + h6 * (k1[0] + 2.0 * (k2[0] + k3[0]) + k4[0]),
-            z2 + h6 * (k1[1] + 2.0 * (k2[1] + k3[1]) + k4[1]),
-            z3 + h6 * (k1[2] + 2.0 * (k2[2] + k3[2]) + k4[2]),
-            z4 + h6 * (k1[3] + 2.0 * (k2[3] + k3[3]) + k4[3]),
+            z1 + h6 * (k11 + 2.0 * (k21 + k31) + k41),
+            z2 + h6 * (k12 + 2.0 * (k22 + k32) + k42),
+            z3 + h6 * (k13 + 2.0 * (k23 + k33) + k43),
+            z4 + h6 * (g4e + 2.0 * (g4e + g4e) + g4e),
         )
 
 
