@@ -33,6 +33,7 @@ from ecu_emulator.ecu.mil.task import MilEcu
 from ecu_emulator.scenario import BUILTIN
 from plant_sim.plant import Plant
 from plant_sim.sensors import Measurement, Sensors
+from plant_sim.third_order import ModelTerms
 
 T_US = 1000
 
@@ -134,7 +135,8 @@ CTL_INPUTS = ("y", "x_d", "v_d", "z2", "z3", "z4", "e1", "w", "h", "k0")
 def run_both(dr: DelayedRun, ps: ParamSet = DEFAULT) -> BothRun:
     from sil_support import CTL_SIGNALS, _capture_filters
 
-    from ecu_emulator.ecu.mil.controllers import ControlInput, ControlOutput
+    from ecu_emulator.ecu.mil.controllers import Control, ControlInput, ControlOutput, Z
+    from ecu_emulator.ecu.mil.observers import Estimate
     from ecu_emulator.ecu.sil.task import SilEcu
 
     firmware()
@@ -148,14 +150,16 @@ def run_both(dr: DelayedRun, ps: ParamSet = DEFAULT) -> BothRun:
 
     mil.ctl.reset = reset_and_capture  # type: ignore[method-assign]
     seen: list[tuple[ControlInput, ControlOutput]] = []
-    step = mil.ctl.step
+    control = mil.ctl.control
 
-    def spy(ci: ControlInput) -> ControlOutput:
-        co = step(ci)
-        seen.append((ci, co))
-        return co
+    def spy(t: float, ref: Reference, y: float, terms: ModelTerms, z: Z, e1: float, gains: Z, h: float) -> Control:
+        """The task's controller call, recorded as the ``step`` it stands for."""
+        out = control(t, ref, y, terms, z, e1, gains, h)
+        est = Estimate(z, e1, mil.obs.w, mil.obs.w_d, gains, mil.obs.P_L)
+        seen.append((ControlInput(t, ref, Measurement(y, 0.0, 0.0), terms, est, h), ControlOutput(*out)))
+        return out
 
-    mil.ctl.step = spy  # type: ignore[method-assign]
+    mil.ctl.control = spy  # type: ignore[method-assign]
     sil = SilEcu(ps, "PABESO", "DBLF-CFBC")
     zq = tuple(q(dr.z0[i], Q_Z[i]) / 2.0 ** Q_Z[i] for i in range(4))
     mil.ctl.reset()

@@ -41,6 +41,11 @@ class ControlOutput:
     saturated: bool
 
 
+Z = tuple[float, float, float, float]
+# ControlOutput's fields as a tuple: (u, u_raw, xi1, k, barrier_clamped, saturated)
+Control = tuple[float, float, float, float, bool, bool]
+
+
 class Controller(Protocol):
     name: str
 
@@ -49,6 +54,10 @@ class Controller(Protocol):
     def restart_barrier(self, t: float, xi1_abs: float) -> None: ...
 
     def step(self, ci: ControlInput) -> ControlOutput: ...
+
+    def control(
+        self, t: float, ref: Reference, y: float, terms: ModelTerms, z: Z, e1: float, gains: Z, h: float
+    ) -> Control: ...
 
 
 def _divide_by_gamma(num: float, terms: ModelTerms) -> float:
@@ -120,42 +129,51 @@ class DBLFCFBC:
         return decay + cp.mu_c * abs(z4) + cp.k_inf, -cp.lambda_c * decay + cp.mu_c * sgn * z4_rate
 
     def step(self, ci: ControlInput) -> ControlOutput:
+        est = ci.est
+        return ControlOutput(*self.control(ci.t, ci.ref, ci.meas.x_L, ci.terms, est.z, est.e1, est.gains, ci.h))
+
+    def control(
+        self, t: float, ref: Reference, y: float, terms: ModelTerms, z: Z, e1: float, gains: Z, h: float
+    ) -> Control:
+        """``step`` on its inputs taken apart (the ECU task's call, no records built): t, the
+        reference, y (``meas.x_L``), the terms, the estimate's z, e1 and gains, h; returns
+        ControlOutput's fields."""
         cp = self.cp
-        est, terms, ref = ci.est, ci.terms, ci.ref
-        _z1, z2, z3, z4 = est.z
-        _g1, g2, g3, g4 = est.gains
-        e1 = est.e1
-        xi1 = ci.meas.x_L - ref.x
-        k, k_rate = self.boundary(ci.t, z4, g4 * e1, ci.h)
-        theta = HALF_PI * xi1 * xi1 / (k * k)
+        _z1, z2, z3, z4 = z
+        _g1, g2, g3, g4 = gains
+        xi1 = y - ref.x
+        k, k_rate = self.boundary(t, z4, g4 * e1, h)
+        kk = k * k
+        theta = HALF_PI * xi1 * xi1 / kk
         clamped = theta > cp.theta_max
         if clamped:
             theta = cp.theta_max
         c2 = math.cos(theta) ** 2
-        xi_gain = HALF_PI / (k * k * c2)  # Xi
+        xi_gain = HALF_PI / (kk * c2)  # Xi
         alpha1 = ref.v - cp.K1 * xi1 / xi_gain + xi1 * k_rate / k
-        if not self.f1.started:
-            self.f1.start(alpha1)
-        a1f, a1f_d = self.f1.x1, self.f1.x2
-        v1 = self.c1.v
+        f1, f2, c1, c2_ = self.f1, self.f2, self.c1, self.c2
+        if not f1.started:
+            f1.start(alpha1)
+        a1f, a1f_d = f1.x1, f1.x2
+        v1 = c1.v
         xi2 = z2 - a1f - v1
         alpha2 = a1f_d - cp.rho1 * v1 + (a1f - alpha1) - xi_gain * xi1 - g2 * e1 - cp.K2 * xi2
-        if not self.f2.started:
-            self.f2.start(alpha2)
-        a2f, a2f_d = self.f2.x1, self.f2.x2
-        v2 = self.c2.v
+        if not f2.started:
+            f2.start(alpha2)
+        a2f, a2f_d = f2.x1, f2.x2
+        v2 = c2_.v
         xi3 = z3 - a2f - v2
-        v2_rate = self.c2.rate(a2f - alpha2)
+        v2_rate = c2_.rate(a2f - alpha2)
         d_phy = terms.d_phy if self.use_dphy else 0.0
         num = -cp.K3 * xi3 - terms.alpha_h * z2 - terms.beta_h * z3 - d_phy - z4 + a2f_d + v2_rate - xi2 - g3 * e1
         u_raw = _divide_by_gamma(num, terms)
         u = min(max(u_raw, -cp.u_max), cp.u_max)
         # advance the filters and compensators to the next tick
-        self.c1.update(a1f - alpha1)
-        self.c2.update(a2f - alpha2)
-        self.f1.update(alpha1)
-        self.f2.update(alpha2)
-        return ControlOutput(u, u_raw, xi1, k, clamped, u != u_raw)
+        c1.update(a1f - alpha1)
+        c2_.update(a2f - alpha2)
+        f1.update(alpha1)
+        f2.update(alpha2)
+        return u, u_raw, xi1, k, clamped, u != u_raw
 
 
 def _fal(x: float, a: float, d: float) -> float:
@@ -197,12 +215,17 @@ class CNISMC:
         """CNISMC has no barrier."""
 
     def step(self, ci: ControlInput) -> ControlOutput:
+        est = ci.est
+        return ControlOutput(*self.control(ci.t, ci.ref, ci.meas.x_L, ci.terms, est.z, est.e1, est.gains, ci.h))
+
+    def control(
+        self, t: float, ref: Reference, y: float, terms: ModelTerms, z: Z, e1: float, gains: Z, h: float
+    ) -> Control:
+        """``step`` on its inputs taken apart (as ``DBLFCFBC.control``; t and h are not used)."""
         cp = self.cp
-        est, terms, ref = ci.est, ci.terms, ci.ref
-        _, z2, z3, z4 = est.z
-        _, g2, g3, _ = est.gains
-        e1 = est.e1
-        xi1 = ci.meas.x_L - ref.x
+        _, z2, z3, z4 = z
+        _, g2, g3, _ = gains
+        xi1 = y - ref.x
         xi2 = z2 - ref.v
         xi3 = z3 - ref.a
         c1, c2 = cp.c1, cp.c2
@@ -229,7 +252,7 @@ class CNISMC:
         u_raw = _divide_by_gamma(num, terms)
         u = min(max(u_raw, -cp.u_max), cp.u_max)
         self.zeta += self.T * fal
-        return ControlOutput(u, u_raw, xi1, math.inf, False, u != u_raw)
+        return u, u_raw, xi1, math.inf, False, u != u_raw
 
 
 CONTROLLERS = ("DBLF-CFBC", "FBLF", "ABLF", "CNISMC")

@@ -107,11 +107,18 @@ class _ESO:
         self.T = T
         self.A_ratio = plant.A_r / plant.A_p
         self.z = (0.0, 0.0, 0.0, 0.0)
-        self._held: tuple[float, ModelTerms, Estimate] | None = None
+        # the last estimate (``Estimate``'s fields but z) and the terms of its sample; None: no
+        # sample since the reset
+        self.terms: ModelTerms | None = None
+        self.e1 = 0.0
+        self.w = 0.0
+        self.w_d = 0.0
+        self.gains = (0.0, 0.0, 0.0, 0.0)
+        self.P_L = 0.0
 
     def reset(self, z0: tuple[float, float, float, float]) -> None:
         self.z = z0
-        self._held = None
+        self.terms = None
         self._reset_law()
 
     def _reset_law(self) -> None:
@@ -121,37 +128,48 @@ class _ESO:
         raise NotImplementedError
 
     def estimate(self, meas: Measurement, terms: ModelTerms) -> Estimate:
-        e1 = meas.x_L - self.z[0]
-        P_L = meas.P_p - meas.P_r * self.A_ratio
+        self.update(meas.x_L, meas.P_p, meas.P_r, terms)
+        return self.current()
+
+    def update(self, x_L: float, P_p: float, P_r: float, terms: ModelTerms) -> None:
+        """``estimate`` without the record: the innovation e1 = y - z1, the load pressure, the
+        bandwidth law and the gains K(w) of this sample, kept in the attributes."""
+        e1 = x_L - self.z[0]
+        P_L = P_p - P_r * self.A_ratio
         w, w_d = self._bandwidth(e1, P_L)
-        est = Estimate(self.z, e1, w, w_d, gains(self.op.l, w), P_L)
-        self._held = (meas.x_L, terms, est)
-        return est
+        self.e1, self.w, self.w_d, self.gains, self.P_L = e1, w, w_d, gains(self.op.l, w), P_L
+        self.terms = terms
+
+    def current(self) -> Estimate:
+        """The last estimate (at the last sample or bridged slot) with the current z."""
+        return Estimate(self.z, self.e1, self.w, self.w_d, self.gains, self.P_L)
 
     def propagate(self, u: float) -> None:
         """One period with u held (ideal sampling: the command acts from the sample on)."""
-        if self._held is None:
+        t = self.terms
+        if t is None:
             raise RuntimeError("propagate() before estimate()")
-        t = self._held[1]
         self.advance(t.gamma(u) * u + t.d_phy)
 
     def bridge(self) -> Estimate:
         """No sample for this slot: the last terms and bandwidth are kept, the innovation is 0."""
-        if self._held is None:
+        self.hold()
+        return self.current()
+
+    def hold(self) -> None:
+        """``bridge`` without the record."""
+        if self.terms is None:
             raise RuntimeError("bridge() before estimate()")
-        x, t, last = self._held
-        est = Estimate(self.z, 0.0, last.w, last.w_d, last.gains, last.P_L)
-        self._held = (x, t, est)
-        return est
+        self.e1 = 0.0
 
     def advance(self, b: float, held: bool = True) -> None:
         """One period of eq. 10 with the effective input b = gamma_u u + d_phy (the applied command,
         averaged over the period), the terms and gains of the last estimate, and its innovation
         (``held``) or none (a period after a missing sample)."""
-        if self._held is None:
+        t = self.terms
+        if t is None:
             raise RuntimeError("advance() before estimate()")
-        _, t, est = self._held
-        al, be, g, h, e = t.alpha_h, t.beta_h, est.gains, self.T, (est.e1 if held else 0.0)
+        al, be, g, h, e = t.alpha_h, t.beta_h, self.gains, self.T, (self.e1 if held else 0.0)
         z1, z2, z3, z4 = self.z
         # RK4 on the right-hand side of eq. 10, written out per stage: (z2 + l1 w e, z3 + l2 w^2 e,
         # alpha_h z2 + beta_h z3 + z4 + b + l3 w^3 e, l4 w^4 e); the innovation terms are the same

@@ -26,8 +26,8 @@ import math
 from ecu_emulator.config import ParamSet
 from ecu_emulator.ecu.interface import EcuMode, EcuOutput, Reference, TaskInput
 from ecu_emulator.ecu.mil import fast_estimator as fe
-from ecu_emulator.ecu.mil.controllers import ControlInput, make_controller
-from ecu_emulator.ecu.mil.observers import Estimate, gains, make_observer
+from ecu_emulator.ecu.mil.controllers import make_controller
+from ecu_emulator.ecu.mil.observers import gains, make_observer
 from ecu_emulator.ecu.mil.timing import CommandHistory
 from plant_sim.params import PlantParams
 from plant_sim.sensors import Measurement
@@ -89,36 +89,38 @@ class MilEcu:
         segs = self.hist.segments(k, t0, t1)
         if len(segs) == 1:
             u = segs[0][1]
-            return terms.gamma(u) * u + terms.d_phy
+            return (terms.gamma_pos if u >= 0.0 else terms.gamma_neg) * u + terms.d_phy  # terms.gamma(u)
         return sum(n * terms.gamma(u) * u for n, u in segs) / (t1 - t0) + terms.d_phy
 
-    def _time_update(self, k: int) -> None:
-        """ESO and estimator from the last slot to slot k, one period at a time."""
-        assert self.k_last is not None and self.terms is not None
+    def _time_update(self, k: int, k_last: int, terms: ModelTerms) -> None:
+        """ESO and estimator from the last slot k_last (its terms) to slot k, one period at a time."""
         T = self.T_us
-        p = self.ps.ecu.fast_pole
-        for j in range(self.k_last, k):
+        obs = self.obs
+        al, be = terms.alpha_h, terms.beta_h
+        g = fe.gains(al, be, self.ps.ecu.fast_pole)
+        h = self.ps.ecu.T
+        for j in range(k_last, k):
             t0 = (j - k) * T
-            b = self._b(k, t0, t0 + T, self.terms)
-            z4 = self.obs.z[3]
-            self.obs.advance(b, held=(j == self.k_last))
-            g = fe.gains(self.terms.alpha_h, self.terms.beta_h, p)
-            eps = self.eps if j == self.k_last else 0.0
-            self.xf = fe.rk4_step(self.xf, eps, b + z4, self.terms.alpha_h, self.terms.beta_h, g, self.ps.ecu.T)
+            b = self._b(k, t0, t0 + T, terms)
+            z4 = obs.z[3]
+            held = j == k_last
+            obs.advance(b, held)
+            self.xf = fe.rk4_step(self.xf, self.eps if held else 0.0, b + z4, al, be, g, h)
 
     def _predict(self, k: int, H: int, terms: ModelTerms) -> fe.Vec3:
         """The estimator's state at s_k + H: ceil(H / T) RK4 sub-steps, the innovation held on the
         sub-steps that start within the first period, the commands already sent as input."""
         T = self.T_us
         n = -(-H // T)
-        g = fe.gains(terms.alpha_h, terms.beta_h, self.ps.ecu.fast_pole)
+        al, be = terms.alpha_h, terms.beta_h
+        g = fe.gains(al, be, self.ps.ecu.fast_pole)
         z4 = self.obs.z[3]
         x = self.xf
         for i in range(n):
             t0, t1 = (i * H) // n, ((i + 1) * H) // n
             eps = self.eps if t0 < T else 0.0
             b = self._b(k, t0, t1, terms)
-            x = fe.rk4_step(x, eps, b + z4, terms.alpha_h, terms.beta_h, g, (t1 - t0) * 1e-6)
+            x = fe.rk4_step(x, eps, b + z4, al, be, g, (t1 - t0) * 1e-6)
         return x
 
     def _modes(self, good: bool) -> None:
@@ -139,51 +141,56 @@ class MilEcu:
 
     # -- the task --------------------------------------------------------------------------------
     def task(self, inp: TaskInput) -> EcuOutput:
-        m = inp.meas if inp.meas is not None and usable(inp.meas) else None
+        meas = inp.meas
+        m = meas if meas is not None and usable(meas) else None
+        obs = self.obs
         if m is None and self.terms is None:
             # no sample yet: nothing to estimate from; the safe command, mode INIT
-            z0 = self.obs.z
-            return EcuOutput(self.ps.ecu.u_safe, math.nan, 0.0, False, False, z0, 0.0, 0.0, 0.0, int(self.mode), 0)
+            return EcuOutput(self.ps.ecu.u_safe, math.nan, 0.0, False, False, obs.z, 0.0, 0.0, 0.0, int(self.mode), 0)
         k = inp.k
         hist = self.hist
-        if inp.echo is not None:
-            hist.note_echo(k, inp.echo.src, inp.echo.age_us)
+        echo = inp.echo
+        if echo is not None:
+            hist.note_echo(k, echo.src, echo.age_us)
         if self.k_last is not None:
-            self._time_update(k)
+            assert self.terms is not None
+            self._time_update(k, self.k_last, self.terms)
         self.k_last = k
         if m is not None:
-            terms = self.model.terms(m.x_L, m.P_p, m.P_r)
-            est = self.obs.estimate(m, terms)
-            self.eps = m.x_L - self.xf[0]
+            x_L = m.x_L
+            terms = self.model.terms(x_L, m.P_p, m.P_r)
+            obs.update(x_L, m.P_p, m.P_r, terms)
+            self.eps = x_L - self.xf[0]
             self.terms = terms
         else:
             assert self.terms is not None
             terms = self.terms
-            est = self.obs.bridge()
+            obs.hold()
             self.eps = 0.0
         self._modes(m is not None)
+        z_est = obs.z  # the ESO's estimate at s_k
         H = hist.dhat(k, inp.r_us)
         h = H * 1e-6
         ref = extrapolate(inp.ref, h) if H > 0 else inp.ref
         if H > 0:
             xp = self._predict(k, H, terms)
-            z: Z = (xp[0], xp[1], xp[2], est.z[3])
+            z: Z = (xp[0], xp[1], xp[2], z_est[3])
             y = xp[0]
         else:
-            z = est.z
-            y = m.x_L if m is not None else est.z[0]
+            z = z_est
+            y = m.x_L if m is not None else z_est[0]
         if self.mode == EcuMode.FAULT:
             u, u_k, clamped, sat = self.ps.ecu.u_safe, math.nan, False, False
         else:
+            ctl = self.ctl
             if self.restart:
-                self.ctl.reset()
-                self.ctl.restart_barrier(k * self.ps.ecu.T, abs(y - ref.x))
+                ctl.reset()
+                ctl.restart_barrier(k * self.ps.ecu.T, abs(y - ref.x))
                 self.restart = False
-            ce = Estimate(z, est.e1, est.w, est.w_d, est.gains, est.P_L)
-            co = self.ctl.step(ControlInput(k * self.ps.ecu.T, ref, Measurement(y, 0.0, 0.0), terms, ce, h))
-            u, u_k, clamped, sat = co.u, co.k, co.barrier_clamped, co.saturated
+            # the controller on the estimate with z at the prediction instant (step(ControlInput), unpacked)
+            u, _u_raw, _xi1, u_k, clamped, sat = ctl.control(k * self.ps.ecu.T, ref, y, terms, z, obs.e1, obs.gains, h)
         hist.add(k, u, inp.r_us, H)
-        return EcuOutput(u, u_k, y - ref.x, clamped, sat, est.z, est.w, est.w_d, est.P_L, int(self.mode), H)
+        return EcuOutput(u, u_k, y - ref.x, clamped, sat, z_est, obs.w, obs.w_d, obs.P_L, int(self.mode), H)
 
 
 __all__ = ["MilEcu", "gains"]
