@@ -73,6 +73,62 @@ def test_segments_follow_the_applied_commands() -> None:
     assert sum(n for n, _ in h.segments(1, 123, 4567)) == 4567 - 123
 
 
+def _segments_by_one_pass(h: CommandHistory, k: int, t0: int, t1: int) -> list[tuple[int, float]]:
+    """The applied-input pieces by their definition: one pass over the commands in the order
+    sent, each taking effect at s_src + d_us or, if that is earlier, with its predecessor."""
+    if not h.cmds:
+        return [(t1 - t0, 0.0)]
+    out: list[tuple[int, float]] = []
+    u_cur, ta, prev = h.cmds[0].u, t0, None
+    for c in h.cmds:
+        p = (c.src - k) * h.T_us + c.d_us
+        p = p if prev is None else max(p, prev)
+        prev = p
+        if p <= t0:
+            u_cur = c.u
+            continue
+        if p >= t1:
+            break
+        if p > ta:
+            out.append((p - ta, u_cur))
+        u_cur, ta = c.u, p
+    out.append((t1 - ta, u_cur))
+    return out
+
+
+@given(
+    st.lists(st.tuples(st.sampled_from((0, 0, 1, 2)), st.integers(-3, 2), st.integers(-1500, 20000)), min_size=24, max_size=80),
+    st.integers(-4000, 1000),
+    st.integers(1, 4000),
+)
+def test_segments_equal_one_pass_over_the_commands(ops: list[tuple[int, int, int]], t0: int, dur: int) -> None:
+    """``segments`` bisects the apply times it keeps across ``add`` and ``note_echo``: after any
+    sequence of them (slots out of order or repeated, delays negative, echoes of unknown age,
+    more commands than the ring holds, the oldest one holding the next back) it gives the pieces
+    of one pass over the commands."""
+    h = CommandHistory(1000, 500, compensate=True)
+    k = 0
+    for op, dk, us in ops:
+        if op == 0:
+            h.add(k + dk, 0.001 * len(h.cmds) - 0.005, k * 1000 + 230, us)
+        elif op == 1:
+            h.note_echo(k, k + dk if dk > -3 else None, us if us >= 0 else None)
+        else:
+            k += 1
+        assert h.segments(k, t0, t0 + dur) == _segments_by_one_pass(h, k, t0, t0 + dur)
+
+
+def test_a_command_dropped_from_the_ring_holds_none_back() -> None:
+    T = 1000
+    h = CommandHistory(T, 500, True)
+    h.add(0, 9.0, 230, 20 * T)  # applied at s_20: it holds back the 15 sent after it
+    for src in range(1, 16):
+        h.add(src, float(src), src * T + 230, 460)
+    assert h.segments(15, -T, 0) == [(T, 9.0)]
+    h.add(16, 16.0, 16 * T + 230, 460)  # the ring is full: the command of slot 0 is dropped
+    assert h.segments(15, -T, 0) == [(460, 13.0), (540, 14.0)]
+
+
 @pytest.mark.parametrize("alpha,beta", [(-1.79e4, -1.2), (-1.5e4, -3.0), (-2.2e4, -0.5)])
 @pytest.mark.parametrize("p", [100.0, 300.0, 600.0])
 def test_estimator_gains_place_a_triple_pole(alpha: float, beta: float, p: float) -> None:

@@ -73,7 +73,7 @@ class MilEcu:
     def reset(self, z0: Z) -> None:
         self.obs.reset(z0)
         self.ctl.reset()
-        self.hist.cmds.clear()
+        self.hist.clear()
         self.xf: fe.Vec3 = (z0[0], z0[1], z0[2])
         self.eps = 0.0
         self.k_last: int | None = None

@@ -17,12 +17,13 @@ Commands take effect in the order they were sent.
 
 from __future__ import annotations
 
+from bisect import bisect_right
 from dataclasses import dataclass
 
 RING = 16  # commands remembered (the firmware's ring has the same length)
 
 
-@dataclass
+@dataclass(slots=True)
 class Command:
     src: int  # slot it was computed for
     u: float  # A
@@ -32,13 +33,41 @@ class Command:
 
 
 class CommandHistory:
-    """The last ``RING`` commands with their (measured or predicted) actuation delays."""
+    """The last ``RING`` commands with their (measured or predicted) actuation delays.
+
+    Alongside the commands it keeps their apply times on the slot grid (``apply_times``), so that
+    ``segments`` finds the command in effect at an instant by bisection rather than by a pass over
+    the ring (the firmware's ``ecu_timing_prepare`` keeps the same times for a slot). Change the
+    commands only through ``add``, ``note_echo`` and ``clear``, which keep those times right."""
 
     def __init__(self, T_us: int, d0_us: int, compensate: bool) -> None:
         self.T_us = T_us
         self.d0_us = d0_us
         self.compensate = compensate
         self.cmds: list[Command] = []
+        self._at: list[int] | None = []  # apply_times(); None: to be recomputed
+
+    def clear(self) -> None:
+        self.cmds.clear()
+        self._at = []
+
+    def apply_times(self) -> list[int]:
+        """When each command takes effect, us from s_0: s_src + d_us, raised to its predecessor's
+        where a command predicted earlier waits for it (they take effect in the order sent), so
+        the list is non-decreasing."""
+        at = self._at
+        if at is None or len(at) != len(self.cmds):
+            T = self.T_us
+            at = []
+            prev = None
+            for c in self.cmds:
+                p = c.src * T + c.d_us
+                if prev is not None and p < prev:
+                    p = prev
+                at.append(p)
+                prev = p
+            self._at = at
+        return at
 
     def newest_measured(self) -> Command | None:
         for c in reversed(self.cmds):
@@ -61,45 +90,65 @@ class CommandHistory:
         if not self.compensate:
             return
         T = self.T_us
+        cmds = self.cmds
         if src is not None and age_us is not None:
-            for c in self.cmds:
+            for c in cmds:
                 if c.src == src:
-                    c.d_us = (k - c.src) * T - age_us
+                    d = (k - src) * T - age_us
+                    if d != c.d_us:
+                        c.d_us = d
+                        self._at = None
                     c.measured = True
                     break
-        for c in self.cmds:
+        m = self.newest_measured()  # dhat's m: the loop below measures none
+        for c in cmds:
             if not c.measured:
-                c.d_us = self.dhat(c.src, c.r_us)
+                # dhat(c.src, c.r_us)
+                d = self.d0_us if m is None else max(0, m.d_us + (c.r_us - m.r_us) - (c.src - m.src) * T)
                 if src is not None and c.src > src:  # not in effect at s_k yet
-                    c.d_us = max(c.d_us, (k - c.src) * T + 1)
+                    d = max(d, (k - c.src) * T + 1)
+                if d != c.d_us:
+                    c.d_us = d
+                    self._at = None
 
     def add(self, src: int, u: float, r_us: int, d_us: int) -> None:
-        self.cmds.append(Command(src, u, r_us, d_us if self.compensate else 0, not self.compensate))
-        if len(self.cmds) > RING:
-            del self.cmds[0]
+        cmds = self.cmds
+        c = Command(src, u, r_us, d_us if self.compensate else 0, not self.compensate)
+        cmds.append(c)
+        at = self._at
+        if at is not None:
+            p = src * self.T_us + c.d_us
+            at.append(at[-1] if at and p < at[-1] else p)
+        if len(cmds) > RING:
+            del cmds[0]
+            if at is not None:
+                # the times stay those of the remaining commands unless the dropped one held the
+                # next one back
+                if at[0] <= cmds[0].src * self.T_us + cmds[0].d_us:
+                    del at[0]
+                else:
+                    self._at = None
 
     def segments(self, k: int, t0_us: int, t1_us: int) -> list[tuple[int, float]]:
         """The applied command over [t0, t1] (us relative to s_k) as (length_us, u) pieces."""
-        out: list[tuple[int, float]] = []
-        if not self.cmds:
+        cmds = self.cmds
+        if not cmds:
             return [(t1_us - t0_us, 0.0)]
-        T = self.T_us
-        u_cur = self.cmds[0].u  # before the first command: taken as the first one
+        at = self.apply_times()
+        s_k = k * self.T_us
+        # the commands in effect by t0 are a prefix (the times are non-decreasing); the last of
+        # them, or before the first command its value, is the input at t0
+        i = bisect_right(at, s_k + t0_us)
+        u_cur = cmds[i - 1].u if i > 0 else cmds[0].u
+        out: list[tuple[int, float]] = []
         ta = t0_us
-        prev = None
-        for c in self.cmds:
-            p = (c.src - k) * T + c.d_us
-            if prev is not None and p < prev:
-                p = prev  # in the order they were sent
-            prev = p
-            if p <= t0_us:
-                u_cur = c.u
-                continue
-            if p >= t1_us:
-                break
+        n = len(at)
+        while i < n and at[i] - s_k < t1_us:
+            p = at[i] - s_k
             if p > ta:
                 out.append((p - ta, u_cur))
-            u_cur = c.u
+            u_cur = cmds[i].u
             ta = p
+            i += 1
         out.append((t1_us - ta, u_cur))
         return out
