@@ -57,6 +57,7 @@ class ThirdOrderModel:
         self._bm = p.beta_e / p.m_L
         self._cl0 = 2.0 * p.beta_e * p.c_ip / (p.A_p + p.A_r)
         self._gq = self._bm * p.k_q
+        self._beta0 = -p.B / p.m_L  # beta_h without the leakage term
 
     def cl(self, x: float) -> float:
         p = self.p
@@ -64,19 +65,21 @@ class ThirdOrderModel:
 
     def terms(self, x: float, P_p: float, P_r: float) -> ModelTerms:
         p = self.p
-        Vp = p.V_p0 + p.A_p * x
-        Vr = p.V_r0 - p.A_r * x
-        ApVp = p.A_p / Vp
-        ArVr = p.A_r / Vr
+        A_p, A_r = p.A_p, p.A_r
+        ApVp = A_p / (p.V_p0 + A_p * x)
+        ArVr = A_r / (p.V_r0 - A_r * x)
         cl = self._cl0 * (ApVp + ArVr)
         bm = self._bm
-        alpha = -bm * (p.A_p * ApVp + p.A_r * ArVr) - cl * p.B / p.m_L
-        beta = -p.B / p.m_L - cl
+        alpha = -bm * (A_p * ApVp + A_r * ArVr) - cl * p.B / p.m_L
+        beta = self._beta0 - cl
         gq = self._gq
         # Psi_1, Psi_2 of eq. 4 for u >= 0 and for u < 0, guarded at zero pressure drop
+        # (max(d, 0.0) written out)
         sq = math.sqrt
-        s1p, s2p = sq(max(p.P_s - P_p, 0.0)), sq(max(P_r - p.P_0, 0.0))
-        s1n, s2n = sq(max(P_p - p.P_0, 0.0)), sq(max(p.P_s - P_r, 0.0))
+        P_s, P_0 = p.P_s, p.P_0
+        d1p, d2p, d1n, d2n = P_s - P_p, P_r - P_0, P_p - P_0, P_s - P_r
+        s1p, s2p = sq(0.0 if d1p < 0.0 else d1p), sq(0.0 if d2p < 0.0 else d2p)
+        s1n, s2n = sq(0.0 if d1n < 0.0 else d1n), sq(0.0 if d2n < 0.0 else d2n)
         gpos = gq * (ApVp * s1p + ArVr * s2p)
         gneg = gq * (ApVp * s1n + ArVr * s2n)
         dphy = -cl * p.g + bm * ArVr * p.c_ep * P_r
