@@ -39,6 +39,8 @@ Z = tuple[float, float, float, float]
 X_MAX_M = 0.1  # m, accepted |x_L|
 P_MAX_PA = 25e6  # Pa, accepted pressures [0, P_MAX_PA]
 
+_RUN, _DEGRADED, _FAULT = EcuMode.RUN, EcuMode.DEGRADED, EcuMode.FAULT  # looked up once
+
 
 def usable(m: Measurement) -> bool:
     """The sample lies within the accepted ranges (a NaN does not)."""
@@ -66,6 +68,7 @@ class MilEcu:
         self.observer = self.obs.name
         self.controller = self.ctl.name
         e = ps.ecu
+        self.T = e.T  # s
         self.T_us = round(e.T * 1e6)
         self.hist = CommandHistory(self.T_us, e.d0_us, e.delay_comp)
         self.reset((0.0, 0.0, 0.0, 0.0))
@@ -98,7 +101,7 @@ class MilEcu:
         obs = self.obs
         al, be = terms.alpha_h, terms.beta_h
         g = fe.gains(al, be, self.ps.ecu.fast_pole)
-        h = self.ps.ecu.T
+        h = self.T
         for j in range(k_last, k):
             t0 = (j - k) * T
             b = self._b(k, t0, t0 + T, terms)
@@ -128,16 +131,16 @@ class MilEcu:
         if good:
             self.misses = 0
             self.good += 1
-            if self.mode != EcuMode.FAULT:
-                self.mode = EcuMode.RUN
+            if self.mode != _FAULT:
+                self.mode = _RUN
             elif self.good >= e.m_recover:
-                self.mode = EcuMode.RUN
+                self.mode = _RUN
                 self.restart = True
         else:
             self.good = 0
             self.misses += 1
-            if self.mode != EcuMode.FAULT:
-                self.mode = EcuMode.FAULT if self.misses >= e.n_fault else EcuMode.DEGRADED
+            if self.mode != _FAULT:
+                self.mode = _FAULT if self.misses >= e.n_fault else _DEGRADED
 
     # -- the task --------------------------------------------------------------------------------
     def task(self, inp: TaskInput) -> EcuOutput:
@@ -179,16 +182,16 @@ class MilEcu:
         else:
             z = z_est
             y = m.x_L if m is not None else z_est[0]
-        if self.mode == EcuMode.FAULT:
+        if self.mode == _FAULT:
             u, u_k, clamped, sat = self.ps.ecu.u_safe, math.nan, False, False
         else:
             ctl = self.ctl
             if self.restart:
                 ctl.reset()
-                ctl.restart_barrier(k * self.ps.ecu.T, abs(y - ref.x))
+                ctl.restart_barrier(k * self.T, abs(y - ref.x))
                 self.restart = False
             # the controller on the estimate with z at the prediction instant (step(ControlInput), unpacked)
-            u, _u_raw, _xi1, u_k, clamped, sat = ctl.control(k * self.ps.ecu.T, ref, y, terms, z, obs.e1, obs.gains, h)
+            u, _u_raw, _xi1, u_k, clamped, sat = ctl.control(k * self.T, ref, y, terms, z, obs.e1, obs.gains, h)
         hist.add(k, u, inp.r_us, H)
         return EcuOutput(u, u_k, y - ref.x, clamped, sat, z_est, obs.w, obs.w_d, obs.P_L, int(self.mode), H)
 
