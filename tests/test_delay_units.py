@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 from ecu_emulator.bench.ecu_node import slot_of
 from ecu_emulator.canbus import codec
 from ecu_emulator.ecu.mil import fast_estimator as fe
-from ecu_emulator.ecu.mil.timing import CommandHistory
+from ecu_emulator.ecu.mil.timing import RING, Command, CommandHistory
 
 
 @given(st.integers(0, 10**6), st.integers(0, 15))
@@ -73,49 +73,86 @@ def test_segments_follow_the_applied_commands() -> None:
     assert sum(n for n, _ in h.segments(1, 123, 4567)) == 4567 - 123
 
 
-def _segments_by_one_pass(h: CommandHistory, k: int, t0: int, t1: int) -> list[tuple[int, float]]:
-    """The applied-input pieces by their definition: one pass over the commands in the order
-    sent, each taking effect at s_src + d_us or, if that is earlier, with its predecessor."""
-    if not h.cmds:
-        return [(t1 - t0, 0.0)]
-    out: list[tuple[int, float]] = []
-    u_cur, ta, prev = h.cmds[0].u, t0, None
-    for c in h.cmds:
-        p = (c.src - k) * h.T_us + c.d_us
-        p = p if prev is None else max(p, prev)
-        prev = p
-        if p <= t0:
-            u_cur = c.u
-            continue
-        if p >= t1:
-            break
-        if p > ta:
-            out.append((p - ta, u_cur))
-        u_cur, ta = c.u, p
-    out.append((t1 - ta, u_cur))
-    return out
+class _OnePass:
+    """The command history by its definitions, each one pass over the commands in the order
+    sent (nothing kept between calls): what ``CommandHistory`` must do."""
+
+    def __init__(self, T_us: int, d0_us: int) -> None:
+        self.T_us, self.d0_us = T_us, d0_us
+        self.cmds: list[Command] = []
+
+    def dhat(self, src: int, r_us: int) -> int:
+        m = next((c for c in reversed(self.cmds) if c.measured), None)
+        return self.d0_us if m is None else max(0, m.d_us + (r_us - m.r_us) - (src - m.src) * self.T_us)
+
+    def note_echo(self, k: int, src: int | None, age_us: int | None) -> None:
+        T = self.T_us
+        if src is not None and age_us is not None:
+            for c in self.cmds:
+                if c.src == src:  # the first one sent for that slot
+                    c.d_us, c.measured = (k - c.src) * T - age_us, True
+                    break
+        for c in self.cmds:
+            if not c.measured:
+                c.d_us = self.dhat(c.src, c.r_us)
+                if src is not None and c.src > src:
+                    c.d_us = max(c.d_us, (k - c.src) * T + 1)
+
+    def add(self, src: int, u: float, r_us: int, d_us: int) -> None:
+        self.cmds = [*self.cmds, Command(src, u, r_us, d_us, False)][-RING:]
+
+    def segments(self, k: int, t0: int, t1: int) -> list[tuple[int, float]]:
+        """Each command takes effect at s_src + d_us or, if that is earlier, with its predecessor."""
+        if not self.cmds:
+            return [(t1 - t0, 0.0)]
+        out: list[tuple[int, float]] = []
+        u_cur, ta, prev = self.cmds[0].u, t0, None
+        for c in self.cmds:
+            p = (c.src - k) * self.T_us + c.d_us
+            p = p if prev is None else max(p, prev)
+            prev = p
+            if p <= t0:
+                u_cur = c.u
+                continue
+            if p >= t1:
+                break
+            if p > ta:
+                out.append((p - ta, u_cur))
+            u_cur, ta = c.u, p
+        out.append((t1 - ta, u_cur))
+        return out
 
 
 @given(
-    st.lists(st.tuples(st.sampled_from((0, 0, 1, 2)), st.integers(-3, 2), st.integers(-1500, 20000)), min_size=24, max_size=80),
+    st.lists(
+        st.tuples(st.sampled_from((0, 0, 1, 2)), st.integers(-3, 2), st.integers(-1500, 20000)),
+        min_size=24,
+        max_size=80,
+    ),
     st.integers(-4000, 1000),
     st.integers(1, 4000),
 )
-def test_segments_equal_one_pass_over_the_commands(ops: list[tuple[int, int, int]], t0: int, dur: int) -> None:
-    """``segments`` bisects the apply times it keeps across ``add`` and ``note_echo``: after any
-    sequence of them (slots out of order or repeated, delays negative, echoes of unknown age,
-    more commands than the ring holds, the oldest one holding the next back) it gives the pieces
-    of one pass over the commands."""
-    h = CommandHistory(1000, 500, compensate=True)
+def test_command_history_equals_one_pass_over_the_commands(ops: list[tuple[int, int, int]], t0: int, dur: int) -> None:
+    """``CommandHistory`` keeps apply times, a count of the unmeasured commands and whether the
+    slots ascend across ``add`` and ``note_echo``: after any sequence of them (slots out of order
+    or repeated, delays negative, echoes of unknown age or of no command, more commands than the
+    ring holds, the oldest one holding the next back) its commands, delay estimate and applied
+    pieces are those of one pass over the commands."""
+    h, ref = CommandHistory(1000, 500, compensate=True), _OnePass(1000, 500)
     k = 0
     for op, dk, us in ops:
         if op == 0:
-            h.add(k + dk, 0.001 * len(h.cmds) - 0.005, k * 1000 + 230, us)
+            u = 0.001 * len(h.cmds) - 0.005
+            for x in (h, ref):
+                x.add(k + dk, u, k * 1000 + 230, us)
         elif op == 1:
-            h.note_echo(k, k + dk if dk > -3 else None, us if us >= 0 else None)
+            for x in (h, ref):
+                x.note_echo(k, k + dk if dk > -3 else None, us if us >= 0 else None)
         else:
             k += 1
-        assert h.segments(k, t0, t0 + dur) == _segments_by_one_pass(h, k, t0, t0 + dur)
+        assert h.cmds == ref.cmds
+        assert h.dhat(k, k * 1000 + 230) == ref.dhat(k, k * 1000 + 230)
+        assert h.segments(k, t0, t0 + dur) == ref.segments(k, t0, t0 + dur)
 
 
 def test_a_command_dropped_from_the_ring_holds_none_back() -> None:

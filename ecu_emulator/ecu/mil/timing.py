@@ -35,10 +35,12 @@ class Command:
 class CommandHistory:
     """The last ``RING`` commands with their (measured or predicted) actuation delays.
 
-    Alongside the commands it keeps their apply times on the slot grid (``apply_times``), so that
-    ``segments`` finds the command in effect at an instant by bisection rather than by a pass over
-    the ring (the firmware's ``ecu_timing_prepare`` keeps the same times for a slot). Change the
-    commands only through ``add``, ``note_echo`` and ``clear``, which keep those times right."""
+    Alongside the commands it keeps what spares the task passes over the ring: their apply times on
+    the slot grid (``apply_times``), so that ``segments`` finds the command in effect at an instant
+    by bisection (the firmware's ``ecu_timing_prepare`` keeps the same times for a slot); how many
+    are not measured yet; whether their slots ascend (the ECU's do), so that a slot has one
+    command at most and the echoed one is looked up from the newest. Change the commands only
+    through ``add``, ``note_echo`` and ``clear``, which keep these right."""
 
     def __init__(self, T_us: int, d0_us: int, compensate: bool) -> None:
         self.T_us = T_us
@@ -46,10 +48,14 @@ class CommandHistory:
         self.compensate = compensate
         self.cmds: list[Command] = []
         self._at: list[int] | None = []  # apply_times(); None: to be recomputed
+        self._pending = 0  # commands not measured
+        self._ascending = True  # each command's slot after its predecessor's
 
     def clear(self) -> None:
         self.cmds.clear()
         self._at = []
+        self._pending = 0
+        self._ascending = True
 
     def apply_times(self) -> list[int]:
         """When each command takes effect, us from s_0: s_src + d_us, raised to its predecessor's
@@ -68,6 +74,18 @@ class CommandHistory:
                 prev = p
             self._at = at
         return at
+
+    def find(self, src: int) -> Command | None:
+        """The first command computed for slot src (None: none)."""
+        if self._ascending:  # one at most, most often among the newest
+            for c in reversed(self.cmds):
+                if c.src <= src:
+                    return c if c.src == src else None
+            return None
+        for c in self.cmds:
+            if c.src == src:
+                return c
+        return None
 
     def newest_measured(self) -> Command | None:
         for c in reversed(self.cmds):
@@ -92,14 +110,17 @@ class CommandHistory:
         T = self.T_us
         cmds = self.cmds
         if src is not None and age_us is not None:
-            for c in cmds:
-                if c.src == src:
-                    d = (k - src) * T - age_us
-                    if d != c.d_us:
-                        c.d_us = d
-                        self._at = None
-                    c.measured = True
-                    break
+            e = self.find(src)
+            if e is not None:
+                d = (k - src) * T - age_us
+                if d != e.d_us:
+                    e.d_us = d
+                    self._at = None
+                if not e.measured:
+                    e.measured = True
+                    self._pending -= 1
+        if not self._pending:
+            return
         m = self.newest_measured()  # dhat's m: the loop below measures none
         for c in cmds:
             if not c.measured:
@@ -114,12 +135,18 @@ class CommandHistory:
     def add(self, src: int, u: float, r_us: int, d_us: int) -> None:
         cmds = self.cmds
         c = Command(src, u, r_us, d_us if self.compensate else 0, not self.compensate)
+        if cmds and src <= cmds[-1].src:
+            self._ascending = False
+        if not c.measured:
+            self._pending += 1
         cmds.append(c)
         at = self._at
         if at is not None:
             p = src * self.T_us + c.d_us
             at.append(at[-1] if at and p < at[-1] else p)
         if len(cmds) > RING:
+            if not cmds[0].measured:
+                self._pending -= 1
             del cmds[0]
             if at is not None:
                 # the times stay those of the remaining commands unless the dropped one held the
