@@ -80,12 +80,6 @@ def rk4_transition(A: np.ndarray, T: float) -> np.ndarray:
     return eye + M @ (eye + M @ (eye + M @ (eye + M / 4.0) / 3.0) / 2.0)
 
 
-def _rhs(
-    z2: float, z3: float, z4: float, e: float, b: float, al: float, be: float, g: tuple[float, ...]
-) -> tuple[float, float, float, float]:
-    return z2 + g[0] * e, z3 + g[1] * e, al * z2 + be * z3 + z4 + b + g[2] * e, g[3] * e
-
-
 def sampled_error_transition(alpha: float, beta: float, g: tuple[float, float, float, float], T: float) -> np.ndarray:
     """Error transition e_{k+1} = M e_k of the discrete observer (innovation held over a period).
 
@@ -113,11 +107,18 @@ class _ESO:
         self.T = T
         self.A_ratio = plant.A_r / plant.A_p
         self.z = (0.0, 0.0, 0.0, 0.0)
-        self._held: tuple[float, ModelTerms, Estimate] | None = None
+        # the last estimate (``Estimate``'s fields but z) and the terms of its sample; None: no
+        # sample since the reset
+        self.terms: ModelTerms | None = None
+        self.e1 = 0.0
+        self.w = 0.0
+        self.w_d = 0.0
+        self.gains = (0.0, 0.0, 0.0, 0.0)
+        self.P_L = 0.0
 
     def reset(self, z0: tuple[float, float, float, float]) -> None:
         self.z = z0
-        self._held = None
+        self.terms = None
         self._reset_law()
 
     def _reset_law(self) -> None:
@@ -127,49 +128,67 @@ class _ESO:
         raise NotImplementedError
 
     def estimate(self, meas: Measurement, terms: ModelTerms) -> Estimate:
-        e1 = meas.x_L - self.z[0]
-        P_L = meas.P_p - meas.P_r * self.A_ratio
+        self.update(meas.x_L, meas.P_p, meas.P_r, terms)
+        return self.current()
+
+    def update(self, x_L: float, P_p: float, P_r: float, terms: ModelTerms) -> None:
+        """``estimate`` without the record: the innovation e1 = y - z1, the load pressure, the
+        bandwidth law and the gains K(w) of this sample, kept in the attributes."""
+        e1 = x_L - self.z[0]
+        P_L = P_p - P_r * self.A_ratio
         w, w_d = self._bandwidth(e1, P_L)
-        est = Estimate(self.z, e1, w, w_d, gains(self.op.l, w), P_L)
-        self._held = (meas.x_L, terms, est)
-        return est
+        self.e1, self.w, self.w_d, self.gains, self.P_L = e1, w, w_d, gains(self.op.l, w), P_L
+        self.terms = terms
+
+    def current(self) -> Estimate:
+        """The last estimate (at the last sample or bridged slot) with the current z."""
+        return Estimate(self.z, self.e1, self.w, self.w_d, self.gains, self.P_L)
 
     def propagate(self, u: float) -> None:
         """One period with u held (ideal sampling: the command acts from the sample on)."""
-        if self._held is None:
+        t = self.terms
+        if t is None:
             raise RuntimeError("propagate() before estimate()")
-        t = self._held[1]
         self.advance(t.gamma(u) * u + t.d_phy)
 
     def bridge(self) -> Estimate:
         """No sample for this slot: the last terms and bandwidth are kept, the innovation is 0."""
-        if self._held is None:
+        self.hold()
+        return self.current()
+
+    def hold(self) -> None:
+        """``bridge`` without the record."""
+        if self.terms is None:
             raise RuntimeError("bridge() before estimate()")
-        x, t, last = self._held
-        est = Estimate(self.z, 0.0, last.w, last.w_d, last.gains, last.P_L)
-        self._held = (x, t, est)
-        return est
+        self.e1 = 0.0
 
     def advance(self, b: float, held: bool = True) -> None:
         """One period of eq. 10 with the effective input b = gamma_u u + d_phy (the applied command,
         averaged over the period), the terms and gains of the last estimate, and its innovation
         (``held``) or none (a period after a missing sample)."""
-        if self._held is None:
+        t = self.terms
+        if t is None:
             raise RuntimeError("advance() before estimate()")
-        _, t, est = self._held
-        al, be, g, h, e = t.alpha_h, t.beta_h, est.gains, self.T, (est.e1 if held else 0.0)
+        al, be, g, h, e = t.alpha_h, t.beta_h, self.gains, self.T, (self.e1 if held else 0.0)
         z1, z2, z3, z4 = self.z
-        k1 = _rhs(z2, z3, z4, e, b, al, be, g)
+        # RK4 on the right-hand side of eq. 10, written out per stage: (z2 + l1 w e, z3 + l2 w^2 e,
+        # alpha_h z2 + beta_h z3 + z4 + b + l3 w^3 e, l4 w^4 e); the innovation terms are the same
+        # in all four stages
+        g1e, g2e, g3e, g4e = g[0] * e, g[1] * e, g[2] * e, g[3] * e
+        k11, k12, k13 = z2 + g1e, z3 + g2e, al * z2 + be * z3 + z4 + b + g3e
         h2 = 0.5 * h
-        k2 = _rhs(z2 + h2 * k1[1], z3 + h2 * k1[2], z4 + h2 * k1[3], e, b, al, be, g)
-        k3 = _rhs(z2 + h2 * k2[1], z3 + h2 * k2[2], z4 + h2 * k2[3], e, b, al, be, g)
-        k4 = _rhs(z2 + h * k3[1], z3 + h * k3[2], z4 + h * k3[3], e, b, al, be, g)
+        y2, y3, y4 = z2 + h2 * k12, z3 + h2 * k13, z4 + h2 * g4e
+        k21, k22, k23 = y2 + g1e, y3 + g2e, al * y2 + be * y3 + y4 + b + g3e
+        y2, y3, y4 = z2 + h2 * k22, z3 + h2 * k23, z4 + h2 * g4e
+        k31, k32, k33 = y2 + g1e, y3 + g2e, al * y2 + be * y3 + y4 + b + g3e
+        y2, y3, y4 = z2 + h * k32, z3 + h * k33, z4 + h * g4e
+        k41, k42, k43 = y2 + g1e, y3 + g2e, al * y2 + be * y3 + y4 + b + g3e
         h6 = h / 6.0
         self.z = (
-            z1 + h6 * (k1[0] + 2.0 * (k2[0] + k3[0]) + k4[0]),
-            z2 + h6 * (k1[1] + 2.0 * (k2[1] + k3[1]) + k4[1]),
-            z3 + h6 * (k1[2] + 2.0 * (k2[2] + k3[2]) + k4[2]),
-            z4 + h6 * (k1[3] + 2.0 * (k2[3] + k3[3]) + k4[3]),
+            z1 + h6 * (k11 + 2.0 * (k21 + k31) + k41),
+            z2 + h6 * (k12 + 2.0 * (k22 + k32) + k42),
+            z3 + h6 * (k13 + 2.0 * (k23 + k33) + k43),
+            z4 + h6 * (g4e + 2.0 * (g4e + g4e) + g4e),
         )
 
 
