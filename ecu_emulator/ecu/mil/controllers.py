@@ -151,26 +151,26 @@ class DBLFCFBC:
         c2 = math.cos(theta) ** 2
         xi_gain = HALF_PI / (kk * c2)  # Xi
         alpha1 = ref.v - cp.K1 * xi1 / xi_gain + xi1 * k_rate / k
-        f1, f2, c1, c2_ = self.f1, self.f2, self.c1, self.c2
+        f1, f2, comp1, comp2 = self.f1, self.f2, self.c1, self.c2
         if not f1.started:
             f1.start(alpha1)
         a1f, a1f_d = f1.x1, f1.x2
-        v1 = c1.v
+        v1 = comp1.v
         xi2 = z2 - a1f - v1
         alpha2 = a1f_d - cp.rho1 * v1 + (a1f - alpha1) - xi_gain * xi1 - g2 * e1 - cp.K2 * xi2
         if not f2.started:
             f2.start(alpha2)
         a2f, a2f_d = f2.x1, f2.x2
-        v2 = c2_.v
+        v2 = comp2.v
         xi3 = z3 - a2f - v2
-        v2_rate = c2_.rate(a2f - alpha2)
+        v2_rate = comp2.rate(a2f - alpha2)
         d_phy = terms.d_phy if self.use_dphy else 0.0
         num = -cp.K3 * xi3 - terms.alpha_h * z2 - terms.beta_h * z3 - d_phy - z4 + a2f_d + v2_rate - xi2 - g3 * e1
         u_raw = _divide_by_gamma(num, terms)
         u = min(max(u_raw, -cp.u_max), cp.u_max)
         # advance the filters and compensators to the next tick
-        c1.update(a1f - alpha1)
-        c2_.update(a2f - alpha2)
+        comp1.update(a1f - alpha1)
+        comp2.update(a2f - alpha2)
         f1.update(alpha1)
         f2.update(alpha2)
         return u, u_raw, xi1, k, clamped, u != u_raw
