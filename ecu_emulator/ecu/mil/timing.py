@@ -35,12 +35,12 @@ class Command:
 class CommandHistory:
     """The last ``RING`` commands with their (measured or predicted) actuation delays.
 
-    Alongside the commands it keeps what spares the task passes over the ring: their apply times on
-    the slot grid (``apply_times``), so that ``segments`` finds the command in effect at an instant
-    by bisection (the firmware's ``ecu_timing_prepare`` keeps the same times for a slot); how many
-    are not measured yet; whether their slots ascend (the ECU's do), so that a slot has one
-    command at most and the echoed one is looked up from the newest. Change the commands only
-    through ``add``, ``note_echo`` and ``clear``, which keep these right."""
+    Alongside the commands it keeps three things, so that a release need not pass over the ring:
+    their apply times on the slot grid (``apply_times``), which ``segments`` bisects for the
+    command in effect at an instant (the firmware's ``ecu_timing_prepare`` keeps the same times for
+    a slot); how many are not measured yet; whether their slots ascend (the ECU's do), in which
+    case a slot has one command at most and the echoed one is looked up from the newest. Change
+    the commands only through ``add``, ``note_echo`` and ``clear``, which keep these right."""
 
     def __init__(self, T_us: int, d0_us: int, compensate: bool) -> None:
         self.T_us = T_us
