@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 import can
 
 from ecu_emulator.canbus.codec import frame_bits, frame_bits_worst_case
-from ecu_emulator.canbus.faults import FaultPipeline
+from ecu_emulator.canbus.faults import FaultPipeline, copy_frame
 from ecu_emulator.canbus.medium import FrameHandler
 from ecu_emulator.options import TIMINGS, Timing, choice
 
@@ -167,20 +167,7 @@ class WireMessage(can.Message):
     __slots__ = ()
 
     def __deepcopy__(self, memo: dict[int, object] | None) -> can.Message:
-        return can.Message(
-            timestamp=self.timestamp,
-            arbitration_id=self.arbitration_id,
-            is_extended_id=self.is_extended_id,
-            is_remote_frame=self.is_remote_frame,
-            is_error_frame=self.is_error_frame,
-            channel=self.channel,
-            dlc=self.dlc,
-            data=bytearray(self.data),
-            is_fd=self.is_fd,
-            is_rx=self.is_rx,
-            bitrate_switch=self.bitrate_switch,
-            error_state_indicator=self.error_state_indicator,
-        )
+        return copy_frame(self)
 
 
 # python-can interfaces whose send() keeps nothing of the message it is given (the virtual bus

@@ -168,49 +168,28 @@ class SilEcu:
         else:
             ev, es = 1, e.src % U32
             eav, ea = (0, 0) if e.age_us is None else (1, max(0, min(e.age_us, U32 - 1)))
+        x, pp, pr, have = (0.0, 0.0, 0.0, 0) if m is None else (m.x_L, m.P_p, m.P_r, 1)
         o = self._o
-        if m is None:
-            step(
-                self.ecu,
-                self.inp,
-                self.out,
-                0.0,
-                0.0,
-                0.0,
-                0,
-                r.x,
-                r.v,
-                r.a,
-                r.j,
-                inp.k % U32,
-                inp.r_us % U32,
-                ev,
-                es,
-                eav,
-                ea,
-                o,
-            )
-        else:
-            step(
-                self.ecu,
-                self.inp,
-                self.out,
-                m.x_L,
-                m.P_p,
-                m.P_r,
-                1,
-                r.x,
-                r.v,
-                r.a,
-                r.j,
-                inp.k % U32,
-                inp.r_us % U32,
-                ev,
-                es,
-                eav,
-                ea,
-                o,
-            )
+        step(
+            self.ecu,
+            self.inp,
+            self.out,
+            x,
+            pp,
+            pr,
+            have,
+            r.x,
+            r.v,
+            r.a,
+            r.j,
+            inp.k % U32,
+            inp.r_us % U32,
+            ev,
+            es,
+            eav,
+            ea,
+            o,
+        )
         out = self.out
         flags = out.flags
         # positional, in EcuOutput's field order: u, k, xi1, clamped, saturated, z, w, w_d, P_L, mode, horizon
