@@ -48,11 +48,11 @@ class CPlant(Plant):
         self._rhs(self._c, sb, u_cmd, self._force(t) if self._force is not None else 0.0, self._jptr, out)
         return tuple(out)  # five doubles
 
-    def _buffers(self, n: int) -> None:
-        if 2 * n + 1 > self._cap:
-            self._cap = 2 * n + 1
-            self._fbuf = self._ffi.new("double[]", self._cap) if self._force is not None else self._ffi.NULL
-            self._jbuf = self._ffi.new("double[]", self._cap) if self._jerk is not None else self._ffi.NULL
+    def _grow_buffers(self, n: int) -> None:
+        """Disturbance buffers for the 2 n + 1 stage times of n substeps (the caller checks the size)."""
+        self._cap = 2 * n + 1
+        self._fbuf = self._ffi.new("double[]", self._cap) if self._force is not None else self._ffi.NULL
+        self._jbuf = self._ffi.new("double[]", self._cap) if self._jerk is not None else self._ffi.NULL
 
     def advance(self, u_cmd: float, period: float, substeps: int) -> None:
         h = period / substeps
@@ -64,7 +64,7 @@ class CPlant(Plant):
                 t += h
         else:
             if 2 * substeps + 1 > self._cap:
-                self._buffers(substeps)
+                self._grow_buffers(substeps)
             fb, jb = self._fbuf, self._jbuf
             times = []
             for _ in range(substeps):  # t_j, t_j + h/2; the last stage's t_j + h is t_(j+1)
