@@ -77,7 +77,7 @@ def rk4_transition(A: np.ndarray, T: float) -> np.ndarray:
     """Transition matrix of one RK4 step of x' = A x: I + TA + (TA)^2/2 + (TA)^3/6 + (TA)^4/24."""
     M = T * A
     eye = np.eye(A.shape[0])
-    return eye + M @ (eye + M @ (eye + M @ (eye + M / 4.0) / 3.0) / 2.0)
+    return np.asarray(eye + M @ (eye + M @ (eye + M @ (eye + M / 4.0) / 3.0) / 2.0))
 
 
 def sampled_error_transition(alpha: float, beta: float, g: tuple[float, float, float, float], T: float) -> np.ndarray:
