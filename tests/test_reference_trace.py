@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import host_firmware
 
 from ecu_emulator.bench import host_c
 from ecu_emulator.bench.over_bus import BusOptions, run_over_bus
@@ -32,7 +33,7 @@ REFERENCE = {
     ),
     "mil": (
         "8af7361321ce0480aebce17d3f63afc1fd0a702642bd5d4e4f626d89f8b9fdba",
-        "473e2acf1367f8306017482eff08ddff686bd395b2736ec38180b0913160f80a",
+        "72efe59ef4eef944938a031821e00ddc4ac603584489bccb58118ddd5d094f4d",
     ),
 }
 
@@ -73,3 +74,14 @@ def test_the_python_references_give_the_same_run(backend: str, tmp_path: Path, m
     r = run_over_bus(sc, DEFAULT, backend=backend, opts=BusOptions(log_dir=tmp_path))
     log_hash = hashlib.sha256((tmp_path / "bus.log").read_bytes()).hexdigest()
     assert (log_hash, trace_digest(r.trace)) == REFERENCE[backend]
+
+
+def test_the_abi_binding_gives_the_same_run(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The C helpers and the SIL called through ``ffi.dlopen`` instead of the compiled wrapper
+    (``ASEHA_CFFI=abi``, what a machine without Python's C headers gets): the same bus log and trace."""
+    monkeypatch.setenv("ASEHA_CFFI", "abi")
+    assert host_firmware().mode == "abi"
+    sc = dataclasses.replace(BUILTIN["step"], duration=DURATION_S)
+    r = run_over_bus(sc, DEFAULT, backend="sil", opts=BusOptions(log_dir=tmp_path))
+    log_hash = hashlib.sha256((tmp_path / "bus.log").read_bytes()).hexdigest()
+    assert (log_hash, trace_digest(r.trace)) == REFERENCE["sil"]

@@ -10,7 +10,9 @@ Both are LTI, so they are discretized exactly for an assumed shape of the input 
 samples, which removes most of the half-period lag of the hold (docs/reconstruction.md, section 3: with ZOH the
 1 ms loop is marginal, with the predictive FOH it stays close to a fast ECU). ``euler`` is forward
 Euler, kept for comparison. The coefficients are computed once (the firmware stores them in its
-config), with the augmented-matrix exponential of Van Loan.
+config), with the augmented-matrix exponential of Van Loan, computed in plain Python floats
+(``ecu.matexp``: the same coefficients on every machine, where a BLAS-based exponential rounds by
+CPU).
 """
 
 from __future__ import annotations
@@ -18,9 +20,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.linalg import expm
 
 from ecu_emulator.config import FilterDisc
+from ecu_emulator.ecu.matexp import expm
 
 
 def _discretize(A: np.ndarray, b: np.ndarray, T: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -30,7 +32,7 @@ def _discretize(A: np.ndarray, b: np.ndarray, T: float) -> tuple[np.ndarray, np.
     M[:n, :n] = A * T
     M[:n, n] = b * T
     M[n, n + 1] = 1.0  # u(t) = u_k + (u_k - u_{k-1}) * s/T, s in [0, T]
-    E = expm(M)
+    E = np.array(expm(M.tolist()))
     return E[:n, :n], E[:n, n], E[:n, n + 1]
 
 
