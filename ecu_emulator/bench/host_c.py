@@ -13,13 +13,15 @@ from __future__ import annotations
 from ecu_emulator.canbus import codec
 from ecu_emulator.canbus.vtime import FrameBits
 from ecu_emulator.ecu.sil.build import FirmwareBuildError
-from ecu_emulator.ecu.sil.ffi import Firmware, load_firmware
+from ecu_emulator.ecu.sil.ffi import Firmware, cffi_mode, load_firmware
 
 
 def load() -> Firmware | None:
-    """The host library with the helpers, or None if it cannot be built here."""
+    """The host library with the helpers, or None if it cannot be built here. A bad
+    ``ASEHA_CFFI`` is not a missing compiler: it raises (``FirmwareBuildError``, one line)."""
+    mode = cffi_mode()
     try:
-        return load_firmware()
+        return load_firmware(mode=mode)
     except FirmwareBuildError:
         return None
 

@@ -89,7 +89,7 @@ def _newest_input_mtime(firmware_dir: Path) -> float:
 
 
 @contextlib.contextmanager
-def _build_lock(firmware_dir: Path) -> Iterator[None]:
+def build_lock(firmware_dir: Path) -> Iterator[None]:
     """Serialize builds across processes (e.g. pytest-xdist workers) where flock exists."""
     lock_path = firmware_dir / "build" / ".host-build.lock"
     lock_path.parent.mkdir(parents=True, exist_ok=True)
@@ -120,7 +120,7 @@ def build_host_library(force: bool = False, firmware_dir: Path = FIRMWARE_DIR) -
         if fresh and not force:
             return lib
         cc = find_c_compiler()
-        with _build_lock(fw_dir):
+        with build_lock(fw_dir):
             run_make("host", f"CC={cc}", firmware_dir=fw_dir)
         if not lib.exists():
             raise FirmwareBuildError(f"make host succeeded but {lib} does not exist")

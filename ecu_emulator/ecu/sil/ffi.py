@@ -7,7 +7,16 @@ release: ``ecu.sil.task``).
 The cdef is read from the firmware's own public headers (comments, preprocessor lines and
 ``extern "C"`` guards dropped, integer macros substituted), so the Python view of the structs
 cannot drift from the C one; the struct sizes of the task are also checked against the library
-(``ecu_abi_size``). ABI mode: nothing is compiled here beyond ``make host``.
+(``ecu_abi_size``).
+
+Two ways to call the same library, chosen by ``ASEHA_CFFI``:
+- ``auto`` (the default): API mode where the compiled wrapper can be built here (``api_mode``:
+  Python's C headers and setuptools; built once per library content and cached), else ABI mode;
+- ``api``: API mode or a ``FirmwareBuildError`` saying why not;
+- ``abi``: ``ffi.dlopen``, nothing compiled beyond ``make host``.
+Both run the same machine code (the wrapper links the library ``make host`` built) and give the
+same results; API mode's calls cost about half as much. ``Firmware.mode`` says which one is bound
+and ``Firmware.note`` why API mode is not.
 
 The cache is keyed by the content of the built library (its sha256), not by its path: after a
 rebuild every caller gets the new library, task and CAN layer alike. Each build is loaded from its
@@ -17,6 +26,7 @@ own copy, because ``dlopen`` of a path already loaded returns the old image.
 from __future__ import annotations
 
 import hashlib
+import os
 import re
 import shutil
 import tempfile
@@ -25,7 +35,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from ecu_emulator.ecu.sil.build import FIRMWARE_DIR, build_host_library
+from ecu_emulator.ecu.sil.api_mode import ApiBuildError, build_api_module, load_api_module
+from ecu_emulator.ecu.sil.build import FIRMWARE_DIR, FirmwareBuildError, build_host_library
 
 # the headers the SIL binds, in include order
 TASK_HEADERS = (
@@ -74,7 +85,9 @@ def header_cdef(headers: tuple[str, ...] = TASK_HEADERS, src: Path | None = None
     """The declarations of ``headers`` (in firmware/src) for cffi, and their integer #defines.
 
     Lines inside ``#ifdef __cplusplus`` are dropped; other conditionals (include guards) are
-    kept. An integer macro used in a declaration (an array length) is replaced by its value."""
+    kept. An integer macro used in a declaration (an array length) is replaced by its value.
+    ``extern const`` globals lose their const: ABI mode reads them only so, and API mode takes
+    their address only so (``ffi.addressof``; the C object stays const, nothing writes it)."""
     src_dir = src if src is not None else FIRMWARE_DIR / "src"
     decls: list[str] = []
     macros: dict[str, int] = {}
@@ -107,49 +120,103 @@ E2E_CDEF = header_cdef(E2E_HEADERS)[0]  # e2e_p02.h (also bound by tests/test_e2
 CAN_CDEF = header_cdef(CAN_HEADERS)[0]  # e2e_p02.h + ecu_can.h (also tests/test_ecu_can_c.py)
 
 
+CFFI_MODES = ("auto", "api", "abi")
+
+
 @dataclass(frozen=True)
 class Firmware:
     ffi: Any
     lib: Any
     macros: dict[str, int]
-    path: Path  # the private copy that was dlopen'ed
+    path: Path  # the copy of the library that is bound (dlopen'ed, or linked by the API module)
     digest: str  # sha256 of the library
+    mode: str = "abi"  # "api": the compiled wrapper (api_mode); "abi": ffi.dlopen
+    note: str = ""  # why API mode is not bound ("" when it is, or when ABI mode was asked for)
 
 
 _lock = threading.Lock()
-_loaded: dict[str, Firmware] = {}
+_loaded: dict[tuple[str, str], Firmware] = {}  # (digest, mode asked for) -> binding
 
 
-def load_firmware(firmware_dir: Path = FIRMWARE_DIR) -> Firmware:
-    """Build (if needed) and load the host library: one cffi handle per library content."""
+def cffi_mode() -> str:
+    """``ASEHA_CFFI`` (default ``auto``), checked."""
+    mode = os.environ.get("ASEHA_CFFI", "auto").strip().lower() or "auto"
+    if mode not in CFFI_MODES:
+        raise FirmwareBuildError(f"ASEHA_CFFI must be one of {', '.join(CFFI_MODES)}, not {mode!r}")
+    return mode
+
+
+def _cdefs(firmware_dir: Path) -> tuple[list[str], dict[str, int]]:
+    """The four cdef parts (task, E2E, CAN layer, host helpers) in binding order, and their macros."""
+    src = firmware_dir / "src"
+    parts = (
+        (TASK_HEADERS, src),
+        (E2E_HEADERS, src),
+        (("ecu_can.h",), src),
+        (HOST_HEADERS, firmware_dir / "host"),
+    )
+    texts: list[str] = []
+    macros: dict[str, int] = {}
+    for headers, where in parts:
+        text, m = header_cdef(headers, where)
+        texts.append(text)
+        macros |= m
+    return texts, macros
+
+
+def _bind_api(firmware_dir: Path, path: Path, digest: str) -> tuple[Any, Any, Path]:
+    texts, _ = _cdefs(firmware_dir)
+    headers = (*TASK_HEADERS, *CAN_HEADERS, *HOST_HEADERS)
+    dirs = (firmware_dir / "src", firmware_dir / "host", firmware_dir / "generated")
+    module = build_api_module(firmware_dir, path, digest, "\n".join(texts), headers, dirs)
+    ffi, lib = load_api_module(module, digest)
+    return ffi, lib, module.parent / f"libaseha_fw-{digest[:16]}.so"
+
+
+def _bind_abi(blob: bytes, path: Path, digest: str, firmware_dir: Path) -> tuple[Any, Any, Path]:
     from cffi import FFI
 
+    tmp = Path(tempfile.mkdtemp(prefix="aseha-sil-"))
+    copy = tmp / f"libaseha_fw-{digest[:16]}.so"
+    copy.write_bytes(blob)
+    shutil.copymode(path, copy)
+    ffi = FFI()
+    for text in _cdefs(firmware_dir)[0]:
+        ffi.cdef(text)
+    return ffi, ffi.dlopen(str(copy)), copy
+
+
+def load_firmware(firmware_dir: Path = FIRMWARE_DIR, mode: str | None = None) -> Firmware:
+    """Build (if needed) and load the host library: one binding per library content and mode.
+
+    @param mode  ``auto``, ``api`` or ``abi`` (module doc); None: ``ASEHA_CFFI``
+    @raise FirmwareBuildError  the build failed, or API mode was asked for and cannot be had
+    """
+    asked = cffi_mode() if mode is None else mode
+    if asked not in CFFI_MODES:
+        raise FirmwareBuildError(f"cffi mode must be one of {', '.join(CFFI_MODES)}, not {asked!r}")
     path = build_host_library(firmware_dir=firmware_dir)
     blob = path.read_bytes()
     digest = hashlib.sha256(blob).hexdigest()
     with _lock:
-        fw = _loaded.get(digest)
+        fw = _loaded.get((digest, asked))
         if fw is not None:
             return fw
-        tmp = Path(tempfile.mkdtemp(prefix="aseha-sil-"))
-        copy = tmp / f"libaseha_fw-{digest[:16]}.so"
-        copy.write_bytes(blob)
-        shutil.copymode(path, copy)
-        ffi = FFI()
-        src = firmware_dir / "src"
-        task_cdef, macros = header_cdef(TASK_HEADERS, src)
-        can_cdef, can_macros = header_cdef(("ecu_can.h",), src)
-        e2e_cdef, e2e_macros = header_cdef(E2E_HEADERS, src)
-        host_cdef, host_macros = header_cdef(HOST_HEADERS, firmware_dir / "host")
-        ffi.cdef(task_cdef)
-        ffi.cdef(e2e_cdef)
-        ffi.cdef(can_cdef)
-        ffi.cdef(host_cdef)
-        lib = ffi.dlopen(str(copy))
+        note = ""
+        bound: tuple[Any, Any, Path] | None = None
+        if asked != "abi":
+            try:
+                bound = _bind_api(firmware_dir, path, digest)
+            except ApiBuildError as exc:
+                if asked == "api":
+                    raise FirmwareBuildError(f"cffi API mode: {exc}") from exc
+                note = str(exc)
+        kind = "api" if bound is not None else "abi"
+        ffi, lib, copy = bound if bound is not None else _bind_abi(blob, path, digest, firmware_dir)
         for i, name in enumerate(ABI_STRUCTS):
             c_size, py_size = int(lib.ecu_abi_size(i)), ffi.sizeof(name)
             if c_size != py_size:
                 raise RuntimeError(f"firmware ABI mismatch: sizeof({name}) is {c_size} in C, {py_size} in cffi")
-        fw = Firmware(ffi, lib, macros | e2e_macros | can_macros | host_macros, copy, digest)
-        _loaded[digest] = fw
+        fw = Firmware(ffi, lib, _cdefs(firmware_dir)[1], copy, digest, kind, note)
+        _loaded[(digest, asked)] = fw
         return fw
