@@ -90,13 +90,24 @@ class Noise:
 
 @dataclass(frozen=True)
 class Sum:
+    """The parts added in order from +0.0, one rounding per part. On Python 3.11 these are the
+    doubles of ``sum()``, which starts from the int 0 (0 + x is x, but 0 + -0.0 is +0.0, as
+    +0.0 + -0.0 is); the loop keeps them on later versions, whose ``sum()`` of floats compensates
+    its roundings. The bench's C twin (firmware/host/bench_plant.c) adds in the same order."""
+
     parts: tuple[Profile, ...]
 
     def value(self, t: float) -> float:
-        return sum(p.value(t) for p in self.parts)
+        acc = 0.0
+        for p in self.parts:
+            acc += p.value(t)
+        return acc
 
     def rate(self, t: float) -> float:
-        return sum(p.rate(t) for p in self.parts)
+        acc = 0.0
+        for p in self.parts:
+            acc += p.rate(t)
+        return acc
 
 
 @dataclass(frozen=True)

@@ -3,7 +3,11 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
+import operator
+import struct
+import sys
 
 import numpy as np
 import pytest
@@ -13,7 +17,7 @@ from hypothesis import strategies as st
 from ecu_emulator.bench.no_bus import run_closed_loop
 from ecu_emulator.config import DEFAULT
 from ecu_emulator.scenario import BUILTIN
-from plant_sim.disturbance import Disturbances, Noise, Sine, Step, paper_compound, paper_step
+from plant_sim.disturbance import Disturbances, Noise, Sine, Step, Sum, paper_compound, paper_step
 from plant_sim.params import PlantParams
 from plant_sim.plant import Plant, equilibrium_state
 from plant_sim.sensors import Sensors, SensorSpec, SensorSuite
@@ -164,6 +168,36 @@ def test_disturbance_profiles() -> None:
     vals = np.array([n.value(k * 1e-3 + 5e-4) for k in range(20000)])
     assert vals.std() == pytest.approx(0.1, rel=0.05) and abs(vals.mean()) < 0.01
     assert n.value(0.0002) == n.value(0.0009)  # held over one period
+
+
+@dataclasses.dataclass(frozen=True)
+class _Const:
+    v: float
+
+    def value(self, t: float) -> float:
+        return self.v
+
+    def rate(self, t: float) -> float:
+        return -self.v
+
+
+_SUMMANDS = st.lists(
+    st.one_of(st.floats(allow_nan=False), st.sampled_from([0.0, -0.0]), st.floats(-1e-300, 1e-300)), max_size=8
+)
+
+
+@settings(max_examples=300, deadline=None)
+@given(_SUMMANDS)
+def test_sum_adds_its_parts_in_order_as_sum_did(vs: list[float]) -> None:
+    """Sum's explicit loop from +0.0 gives the doubles of adding in order from the int 0 (what
+    ``sum()`` does on Python 3.11; 3.12's compensates), -0.0 parts and signed results included."""
+    prof = Sum(tuple(_Const(v) for v in vs))
+    ref = functools.reduce(operator.add, vs, 0)
+    neg = functools.reduce(operator.add, [-v for v in vs], 0)
+    assert struct.pack("<d", prof.value(0.0)) == struct.pack("<d", ref)
+    assert struct.pack("<d", prof.rate(0.0)) == struct.pack("<d", neg)
+    if sys.version_info < (3, 12):
+        assert struct.pack("<d", prof.value(0.0)) == struct.pack("<d", sum(v for v in vs))
 
 
 def test_sensor_quantization_and_noise() -> None:
