@@ -3,16 +3,20 @@ every advance the state, the time and the start rate are the same 64-bit pattern
 every built-in scenario's disturbances (none, jerk step, force step, compound: sine + noise + step),
 both leakage forms, with and without the spool lag, for random commands (inside and beyond the
 current limit), period lengths and substep counts; and a piston leaving its stroke raises the
-same PlantLimitError."""
+same PlantLimitError. The C's own evaluation of the disturbance profiles runs under the
+sanitizers (firmware/tests/host_bench_plant.c)."""
 
 from __future__ import annotations
 
 import math
+import os
 import re
 import struct
+import subprocess
+from pathlib import Path
 
 import pytest
-from conftest import host_firmware
+from conftest import C_WARN, c_compiler, host_firmware, missing
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -94,3 +98,33 @@ def test_c_rhs_gives_the_same_doubles_as_plant_sim(
     scale = (0.05, 0.5, 0.6 * p.P_s, 0.6 * p.P_s, 3.0)
     s = [x + d * k for x, d, k in zip(s0, offsets, scale, strict=True)]
     assert bits(c.rhs(t, s, u)) == bits(ref.rhs(t, s, u))
+
+
+def test_c_profiles_and_rk4_under_sanitizers(tmp_path: Path) -> None:
+    """firmware/tests/host_bench_plant.c with host/bench_plant.c under ASan and UBSan (with the
+    float-cast and float-division checks): every kind at the awkward doubles, malformed trees,
+    the RK4 and right-hand side with the profiles in C equal to the ones given the values."""
+    cc = c_compiler("gcc", "cc")
+    exe = tmp_path / "host_bench_plant"
+    fw_dir = Path(__file__).resolve().parents[1] / "firmware"
+    san = ["-fsanitize=address,undefined,float-cast-overflow,float-divide-by-zero", "-fno-sanitize-recover=all"]
+    args = [cc, *C_WARN, *san, "-O1", "-g", "-fno-omit-frame-pointer", "-ffp-contract=off"]
+    args += [f"-I{fw_dir / 'host'}", f"-I{fw_dir / 'tests'}"]
+    args += [
+        str(fw_dir / "tests" / "host_bench_plant.c"),
+        str(fw_dir / "host" / "bench_plant.c"),
+        "-lm",
+        "-o",
+        str(exe),
+    ]
+    proc = subprocess.run(args, capture_output=True, text=True, check=False)
+    if proc.returncode != 0 and ("asan" in proc.stderr or "ubsan" in proc.stderr):
+        missing("the C compiler lacks the sanitizer runtimes (libasan, libubsan)")
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    env = {**os.environ, "ASAN_OPTIONS": "detect_leaks=1", "UBSAN_OPTIONS": "print_stacktrace=1"}
+    run = subprocess.run([str(exe)], capture_output=True, text=True, check=False, env=env, timeout=120)
+    out = run.stdout + run.stderr
+    assert run.returncode == 0, out
+    m = re.fullmatch(r"host_bench_plant: (\d+) passed, (\d+) failed", run.stdout.strip().splitlines()[-1])
+    assert m is not None and int(m.group(1)) > 200 and m.group(2) == "0", out
+    assert "runtime error" not in out and "AddressSanitizer" not in out, out
