@@ -140,7 +140,7 @@ class CPlant(Plant):
             ("force", self.dist.force, self._force is not None),
             ("jerk", self.dist.jerk, self._jerk is not None),
         ):
-            if used:  # (else NULL: Plant neither subtracts a force nor adds a jerk)
+            if used:  # (else NULL: as Plant, 0.0 is subtracted for no force, nothing added for no jerk)
                 compiled = compile_profile(fw, channel)
                 if compiled is None:
                     return
