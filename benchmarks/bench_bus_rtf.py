@@ -67,6 +67,11 @@ sc = dataclasses.replace(BUILTIN["step"], duration=duration)
 warm = dataclasses.replace(sc, duration=0.2)
 out = {"module": ecu_emulator.__file__}
 keys = ("rmse_xi1_m", "std_u_A", "hf_frac", "osc_rms_m", "max_abs_xi1_m", "violations")
+try:
+    from ecu_emulator.ecu.sil.ffi import load_firmware
+    out["cffi"] = getattr(load_firmware(), "mode", "abi")  # trees before the compiled wrapper: ABI
+except Exception as exc:  # no host library: the Python references
+    out["cffi"] = f"none ({exc})"
 for backend in ("sil", "mil"):
     run_over_bus(warm, DEFAULT, backend=backend, opts=BusOptions())  # builds / loads the firmware
     for name, run in (
@@ -161,8 +166,9 @@ def median_us(f: Callable[[], object], number: int, repeat: int = 7) -> float:
     return statistics.median(timeit.repeat(f, number=number, repeat=repeat)) / number * 1e6
 
 
-def run_loops(tree: Path, duration: float) -> dict[str, Any]:
-    env = {**os.environ, "PYTHONPATH": str(tree)}
+def run_loops(tree: Path, duration: float, cffi: str | None = None) -> dict[str, Any]:
+    """The loops of ``tree`` in a fresh interpreter; ``cffi``: its ASEHA_CFFI (None: as set)."""
+    env = {**os.environ, "PYTHONPATH": str(tree)} | ({"ASEHA_CFFI": cffi} if cffi else {})
     proc = subprocess.run(
         [sys.executable, "-c", LOOPS, str(duration)], cwd=tree, env=env, capture_output=True, text=True, check=False
     )
@@ -345,9 +351,12 @@ def main() -> None:
         if a.before != "none":
             old = worktree(a.before, tmp)
         new_runs: list[dict[str, Any]] = []
+        abi_runs: list[dict[str, Any]] = []
         old_runs: list[dict[str, Any]] = []
         for _ in range(a.rounds):
             new_runs.append(run_loops(ROOT, a.duration))
+            if new_runs[0]["cffi"] == "api":  # and the same tree through ffi.dlopen
+                abi_runs.append(run_loops(ROOT, a.duration, "abi"))
             if old is not None:
                 old_runs.append(run_loops(old, a.duration))
         trees = {"now": ROOT} | ({"before": old} if old is not None else {})
@@ -381,18 +390,27 @@ def main() -> None:
         "us_pythoncan_in_loop": in_loop,
         "us_bench_own": new["sil_bus"] - new["sil_nobus"] - in_loop,  # what the bus adds beyond python-can
         "mil": {"us_per_period_bus": new["mil_bus"], "us_per_period_nobus": new["mil_nobus"]},
+        "cffi": new_runs[0]["cffi"],
         "rounds": a.rounds,
         "duration_s": a.duration,
     }
+    if abi_runs:
+        abi = {k: med(abi_runs, k) for k in loops}
+        res["abi"] = {f"us_per_period_{k}": v for k, v in abi.items()}
+        res["abi"]["speedup_of_api"] = {k: abi[k] / new[k] for k in loops}
+        res["abi"]["same_metrics"] = {
+            k: json.dumps(abi_runs[0][f"{k}_metrics"]) == json.dumps(new_runs[0][f"{k}_metrics"]) for k in loops
+        }
     if old_runs:
         before = {k: med(old_runs, k) for k in loops}
         res["before"] = {"commit": a.before, **{f"us_per_period_{k}": v for k, v in before.items()}}
         # the old tree sent plain can.Message objects: its floor is theirs
         res["before"]["overhead_ratio"] = (before["sil_bus"] - before["sil_nobus"]) / floor_plain
         res["speedup"] = {k: before[k] / new[k] for k in loops}
-        res["same_metrics"] = all(
-            json.dumps(old_runs[0][f"{k}_metrics"]) == json.dumps(new_runs[0][f"{k}_metrics"]) for k in loops
-        )
+        # per loop: the MIL's filter coefficients moved in the last bits with ecu.matexp (7b00a17)
+        res["same_metrics"] = {
+            k: json.dumps(old_runs[0][f"{k}_metrics"]) == json.dumps(new_runs[0][f"{k}_metrics"]) for k in loops
+        }
     if counted is not None:
         res["instructions_per_period"] = counted
     if a.json:
@@ -407,7 +425,12 @@ def main() -> None:
         f"ratio {res['overhead_ratio_plain_floor']:.2f}; the bench's own part beyond python-can "
         f"{res['us_bench_own']:.1f} us"
     )
-    print(f"  real-time factor over the bus {res['rtf_bus']:.1f}x")
+    print(f"  real-time factor over the bus {res['rtf_bus']:.1f}x (cffi {res['cffi']})")
+    if abi_runs:
+        print("  the same tree through ffi.dlopen (ASEHA_CFFI=abi):")
+        for k in loops:
+            was, gain = res["abi"][f"us_per_period_{k}"], res["abi"]["speedup_of_api"][k]
+            print(f"    {k:<10} {was:7.1f} us  x{gain:.2f} with API")
     for k, v in parts.items():
         print(f"    {k:<22} {v:7.1f} us  ({100 * v / res['us_per_period_bus']:4.1f} %)")
     if old_runs:
@@ -415,7 +438,8 @@ def main() -> None:
         for k in loops:
             was = res["before"][f"us_per_period_{k}"]
             print(f"    {k:<10} {was:7.1f} -> {new[k]:7.1f} us  x{res['speedup'][k]:.2f}")
-        print(f"  metrics identical to {a.before}: {res['same_metrics']}")
+        same = ", ".join(f"{k} {v}" for k, v in res["same_metrics"].items())
+        print(f"  metrics identical to {a.before}: {same}")
     if counted is not None:
         print("  instructions per period (callgrind):")
         for k, v in counted.items():
