@@ -3,7 +3,13 @@ separate processes paced by the wall clock, sharing one epoch. Wall-clock runs o
 are not repeatable, so what is asserted is what must hold at any load: the constraint and every
 frame accounted for on both sides. The tracking error is not asserted: it depends on the
 machine's load (at load 3-5 the same 2 s run gave 8 um and 1 cm, against 7.1 um in virtual
-time), so it goes to benchmarks/bench_realtime.py with the timing figures."""
+time), so it goes to benchmarks/bench_realtime.py with the timing figures.
+
+The pair runs slowed down 4 times (a bench millisecond lasts 4 wall milliseconds). At full speed
+a machine of the kind CI runs on did not keep up, even unloaded: one python-can-remote send costs
+140-240 us, the plant missed 1,156 of its 2,240 deadlines in a 2 s run, the ECU ended in FAULT,
+and a few of its samples reached the ECU after the ECU's end, in each of the nine runs tried
+(1,994 to 1,998 of 2,000 received where it was counted). At 3x every frame was accounted for."""
 
 from __future__ import annotations
 
@@ -16,10 +22,11 @@ from pathlib import Path
 from ecu_emulator.realtime.pair import PairSpec, run_pair
 
 DURATION = 2.0
+SLOWDOWN = 4.0
 
 
 def test_python_pair_over_remote_keeps_the_constraint_and_counts_every_frame(remote_channel: str) -> None:
-    res = run_pair(PairSpec("remote", remote_channel, duration=DURATION))
+    res = run_pair(PairSpec("remote", remote_channel, duration=DURATION, slowdown=SLOWDOWN))
     plant, ecu = res["plant"], res["ecu"]
     assert plant["diverged"] is None
     n = round(DURATION / 1e-3)
