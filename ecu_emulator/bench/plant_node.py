@@ -136,7 +136,9 @@ class PlantNode:
         if sampled is not None and 0 <= t_us - sampled < 16 * self.period_us:
             self.actuation_delays_us.append(t_us - sampled)
         if self._failsafe_from is not None:
-            self.failsafe_us += t_us - self._failsafe_from
+            # in virtual time a command comes after the expiry it ends; on a real bus a frame
+            # stamped before the expiry may be read after it (the fail-safe then lasted 0)
+            self.failsafe_us += max(0, t_us - self._failsafe_from)
             self._failsafe_from = None
         c.applied += 1
         c.lost += f.lost
@@ -165,5 +167,5 @@ class PlantNode:
     def finish(self, t_us: int) -> None:
         """Close the fail-safe time at the end of a run."""
         if self._failsafe_from is not None:
-            self.failsafe_us += t_us - self._failsafe_from
+            self.failsafe_us += max(0, t_us - self._failsafe_from)
             self._failsafe_from = t_us
