@@ -312,13 +312,12 @@ def parts_us(frames_per_period: float, actuation_us: float) -> dict[str, float]:
         k = step[0] = step[0] + 1
         algo.task(TaskInput(k, ref, k * 1000 + 470, meas, None))
 
-    floor = pythoncan_floor_us(period_frames(frames_per_period), "bench-floor") * frames_per_period
     return {
         "plant_integration": median_us(integrate, 500),
         "plant_codec": median_us(plant_codec, 3000),
         "ecu_can_layer": median_us(can_layer, 3000)
         + status_share * median_us(lambda: layer.pack_status(1, 1e-5, 0.5, 100.0, 1e-3), 3000),
-        "pythoncan_send_recv": floor,
+        "pythoncan_send_recv": math.nan,  # the floor, measured in every round (main)
         "frame_length": frames_per_period * median_us(lambda: bits(0x110, sensors[3]), 5000),
         "ecu_step": median_us(ecu_step, 2000),
     }
@@ -353,8 +352,14 @@ def main() -> None:
         new_runs: list[dict[str, Any]] = []
         abi_runs: list[dict[str, Any]] = []
         old_runs: list[dict[str, Any]] = []
+        floors: list[float] = []
+        floors_plain: list[float] = []
         for _ in range(a.rounds):
             new_runs.append(run_loops(ROOT, a.duration))
+            # the floor in every round, beside the loops: the machine's speed drifts within minutes
+            fpp = new_runs[-1]["sil_frames_per_period"]
+            floors.append(pythoncan_floor_us(period_frames(fpp), "bench-floor") * fpp)
+            floors_plain.append(pythoncan_floor_us(period_frames(fpp), "bench-floor-plain", can.Message) * fpp)
             if new_runs[0]["cffi"] == "api":  # and the same tree through ffi.dlopen
                 abi_runs.append(run_loops(ROOT, a.duration, "abi"))
             if old is not None:
@@ -373,9 +378,9 @@ def main() -> None:
     new = {k: med(new_runs, k) for k in loops}
     fpp = new_runs[0]["sil_frames_per_period"]
     parts = parts_us(fpp, new_runs[0]["sil_actuation_us"])
-    floor = parts["pythoncan_send_recv"]
+    floor, floor_plain = statistics.median(floors), statistics.median(floors_plain)
+    parts["pythoncan_send_recv"] = floor
     parts["rest"] = new["sil_bus"] - sum(parts.values())
-    floor_plain = pythoncan_floor_us(period_frames(fpp), "bench-floor-plain", can.Message) * fpp
     in_loop = pythoncan_in_loop_us(min(a.duration, 2.0))
     res: dict[str, Any] = {
         "us_per_period_bus": new["sil_bus"],
