@@ -5,11 +5,14 @@ frame accounted for on both sides. The tracking error is not asserted: it depend
 machine's load (at load 3-5 the same 2 s run gave 8 um and 1 cm, against 7.1 um in virtual
 time), so it goes to benchmarks/bench_realtime.py with the timing figures.
 
-The pair runs slowed down 4 times (a bench millisecond lasts 4 wall milliseconds). At full speed
-a machine of the kind CI runs on did not keep up, even unloaded: one python-can-remote send costs
-140-240 us, the plant missed 1,156 of its 2,240 deadlines in a 2 s run, the ECU ended in FAULT,
-and a few of its samples reached the ECU after the ECU's end, in each of the nine runs tried
-(1,994 to 1,998 of 2,000 received where it was counted). At 3x every frame was accounted for."""
+The pair runs slowed down 10 times (a bench millisecond lasts 10 wall milliseconds), for 1 s. At
+full speed a machine of the kind CI runs on did not keep up, even unloaded: the plant missed 1,156
+of its 2,240 deadlines in a 2 s run, the ECU ended in FAULT, and a few of its samples reached the
+ECU after the ECU's end, in each of the nine runs tried (1,994 to 1,998 of 2,000 received where it
+was counted). At 4x a CI run still missed one sample (1,999 of 2,000): the three processes (the
+server and the two nodes) share two cores, and in four runs by hand at 4x events were late by up
+to 21 ms of wall time, against the ECU's tail of 5 bench ms (20 wall ms). At 10x, four runs: at
+most 10 deadline misses of 1,000 and 17 ms of lateness, against a tail of 50 wall ms."""
 
 from __future__ import annotations
 
@@ -21,8 +24,8 @@ from pathlib import Path
 
 from ecu_emulator.realtime.pair import PairSpec, run_pair
 
-DURATION = 2.0
-SLOWDOWN = 4.0
+DURATION = 1.0
+SLOWDOWN = 10.0
 
 
 def test_python_pair_over_remote_keeps_the_constraint_and_counts_every_frame(remote_channel: str) -> None:
