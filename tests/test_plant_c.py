@@ -34,6 +34,7 @@ from ecu_emulator.bench.plant_c import CPlant, compile_profile
 from ecu_emulator.ecu.sil.ffi import Firmware
 from ecu_emulator.scenario import BUILTIN
 from plant_sim.disturbance import Disturbances, Noise, Profile, Sine, Step, Sum, Zero, paper_step
+from plant_sim.params import PlantParams
 from plant_sim.plant import Plant, PlantLimitError
 
 
@@ -63,24 +64,8 @@ def test_c_rk4_gives_the_same_doubles_as_plant_sim(
     fw: Firmware, name: str, tau: float, steps: list[tuple[float, float, int]]
 ) -> None:
     sc = BUILTIN[name]
-    p = sc.plant.with_(tau_sv=tau)
-    ref, c = Plant(p, sc.build_disturbances()), CPlant(fw, p, sc.build_disturbances())
-    s0 = initial_state(sc)
-    ref.set_state(s0, 0.9)  # the jerk and force steps switch on at 1 s
-    c.set_state(s0, 0.9)
-    for u, period, n in steps:
-        try:
-            ref.advance(u, period, n)
-        except PlantLimitError as exc:
-            with pytest.raises(PlantLimitError, match=re.escape(str(exc))):
-                c.advance(u, period, n)
-            return
-        c.advance(u, period, n)
-        assert bits(c.s) == bits(ref.s)
-        assert c.t == ref.t
-        assert bits(c.start_rate) == bits(ref.start_rate)
-        if not all(map(math.isfinite, ref.s)):
-            return
+    # the jerk and force steps switch on at 1 s
+    assert_plants_agree(fw, sc.build_disturbances(), steps, 0.9, sc.plant.with_(tau_sv=tau), name)
 
 
 def test_both_leakage_forms_are_covered() -> None:
@@ -299,9 +284,19 @@ def test_c_profile_refuses_a_malformed_tree(fw: Firmware) -> None:
 # --------------------------------------------------------------------------------------------
 # CPlant with the profiles in C, and the fallback to Python
 # --------------------------------------------------------------------------------------------
-def assert_plants_agree(fw: Firmware, dist: Disturbances, steps: list[tuple[float, float, int]], t0: float) -> CPlant:
-    sc = BUILTIN["step"]
-    ref, c = Plant(sc.plant, dist), CPlant(fw, sc.plant, dist)
+def assert_plants_agree(
+    fw: Firmware,
+    dist: Disturbances,
+    steps: list[tuple[float, float, int]],
+    t0: float,
+    params: PlantParams | None = None,
+    scenario: str = "step",
+) -> CPlant:
+    """Plant and CPlant from the same state at ``t0``: the same 64-bit patterns after each step
+    (state, time, start rate, right-hand side), the same PlantLimitError."""
+    sc = BUILTIN[scenario]
+    p = params if params is not None else sc.plant
+    ref, c = Plant(p, dist), CPlant(fw, p, dist)
     s0 = initial_state(sc)
     ref.set_state(s0, t0)
     c.set_state(s0, t0)
