@@ -74,3 +74,18 @@ def test_a_bad_mode_is_one_line_from_the_command_line(
         rc = main(["run", "--backend", backend, "--duration", "0.05"])
         err = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]
         assert rc == 2 and len(err) == 1 and "ASEHA_CFFI" in err[0], err
+
+
+def test_no_python_headers_is_said_without_a_compile(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A machine without Python's C headers (Debian without python3-dev): one line naming them,
+    found before any compiler runs, so ``auto`` falls back to ABI mode at no cost."""
+    import sysconfig
+
+    fw = host_firmware()
+    empty = tmp_path / "include"
+    empty.mkdir()
+    monkeypatch.setattr(sysconfig, "get_paths", lambda *a, **k: {"include": str(empty)})
+    with pytest.raises(ApiBuildError, match=r"no Python\.h in .*python3-dev") as err:
+        build_api_module(tmp_path, fw.path, "1" * 64, "", HOST_HEADERS, (FIRMWARE_DIR / "host",))
+    assert "\n" not in str(err.value)
+    assert not (tmp_path / "build").exists()  # nothing was started

@@ -83,6 +83,9 @@ def build_api_module(
     target = out_dir / (name + (sysconfig.get_config_var("EXT_SUFFIX") or ".so"))
     if target.exists():
         return target
+    headers_dir = Path(sysconfig.get_paths()["include"])
+    if not (headers_dir / "Python.h").is_file():  # the usual reason, said without a compile
+        raise ApiBuildError(f"no Python.h in {headers_dir} (Debian: apt-get install python3-dev)")
     with build_lock(firmware_dir):  # the host build's own lock
         if target.exists():  # built by another process meanwhile
             return target
