@@ -450,7 +450,10 @@ def test_c_ecu_on_vcan0(build: Path, tmp_path: Path) -> None:
             else:
                 k = max(k, int((time.time() - start) / VCAN_T_S))
             send(SENSORS_ID, _sensors(k, VCAN_T_S))
-            if i % 100 == 50:  # a foreign frame and a forged one after it, every 100 frames
+            # a foreign frame and a forged one after it, from the 11th frame on every 50: a CI run
+            # whose guest sent fewer than 51 frames (it skips the slots it cannot keep up with)
+            # never reached the first one at i = 50
+            if i % 50 == 10:
                 send(FOREIGN_ID, b"\x01\x02\x03")
                 forged = codec.encode_plant_sensors(0.09, 9.0e6, 4.5e6, (k + 2) % 16)
                 send(SENSORS_ID, bytes([forged[0] ^ 0x5A]) + forged[1:])
