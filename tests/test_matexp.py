@@ -51,7 +51,7 @@ def reference(m: list[list[float]]) -> np.ndarray:
 @given(st.floats(1.0, 3.7), st.floats(0.2, 1.5), st.floats(-4.0, -2.0))
 def test_filter_matrices_to_a_few_ulp_of_the_largest_entry(log_wn: float, zeta: float, log_T: float) -> None:
     """Over the filters' range (wn 10-5000 rad/s, T 0.1-10 ms: 1-norms up to 2.5e5, far from
-    normal) against a 40-digit reference: within 2e-14 of the largest entry (3e-15 was the worst
+    normal) against a 40-digit reference: within 2e-14 of the largest entry (5.5e-15 was the worst
     of 400 random draws; scipy's expm reached 3.8e-13 on the same draws, and puts entries of
     4e-13 where the exact result has zeros)."""
     m = filter_matrix(10.0**log_wn, zeta, 10.0**log_T)
