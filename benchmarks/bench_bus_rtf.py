@@ -323,6 +323,22 @@ def parts_us(frames_per_period: float, actuation_us: float) -> dict[str, float]:
     }
 
 
+def c_call_us() -> dict[str, float]:
+    """One call of three arguments (``bench_frame_bits``) through each cffi binding that loads here."""
+    from ecu_emulator.ecu.sil.ffi import load_firmware
+
+    out: dict[str, float] = {}
+    data = bytes(range(8))
+    for mode in ("api", "abi"):
+        try:
+            fw = load_firmware(mode=mode)
+        except Exception:  # no compiled wrapper here: ABI only
+            continue
+        f = fw.lib.bench_frame_bits
+        out[mode] = median_us(lambda f=f: f(0x110, data, 8), 20000)
+    return out
+
+
 def worktree(commit: str, into: Path) -> Path:
     path = into / "before"
     subprocess.run(
@@ -396,6 +412,7 @@ def main() -> None:
         "us_bench_own": new["sil_bus"] - new["sil_nobus"] - in_loop,  # what the bus adds beyond python-can
         "mil": {"us_per_period_bus": new["mil_bus"], "us_per_period_nobus": new["mil_nobus"]},
         "cffi": new_runs[0]["cffi"],
+        "us_c_call": c_call_us(),  # per binding
         "rounds": a.rounds,
         "duration_s": a.duration,
     }
@@ -431,6 +448,8 @@ def main() -> None:
         f"{res['us_bench_own']:.1f} us"
     )
     print(f"  real-time factor over the bus {res['rtf_bus']:.1f}x (cffi {res['cffi']})")
+    calls = ", ".join(f"{k} {v:.2f} us" for k, v in res["us_c_call"].items())
+    print(f"  one C call of three arguments: {calls}")
     if abi_runs:
         print("  the same tree through ffi.dlopen (ASEHA_CFFI=abi):")
         for k in loops:

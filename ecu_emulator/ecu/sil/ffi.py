@@ -35,7 +35,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from ecu_emulator.ecu.sil.api_mode import ApiBuildError, build_api_module, load_api_module
+from ecu_emulator.ecu.sil.api_mode import ApiBuildError, build_api_module, library_name, load_api_module
 from ecu_emulator.ecu.sil.build import FIRMWARE_DIR, FirmwareBuildError, build_host_library
 
 # the headers the SIL binds, in include order
@@ -164,24 +164,22 @@ def _cdefs(firmware_dir: Path) -> tuple[list[str], dict[str, int]]:
     return texts, macros
 
 
-def _bind_api(firmware_dir: Path, path: Path, digest: str) -> tuple[Any, Any, Path]:
-    texts, _ = _cdefs(firmware_dir)
+def _bind_api(firmware_dir: Path, path: Path, digest: str, texts: list[str]) -> tuple[Any, Any, Path]:
     headers = (*TASK_HEADERS, *CAN_HEADERS, *HOST_HEADERS)
     dirs = (firmware_dir / "src", firmware_dir / "host", firmware_dir / "generated")
     module = build_api_module(firmware_dir, path, digest, "\n".join(texts), headers, dirs)
     ffi, lib = load_api_module(module, digest)
-    return ffi, lib, module.parent / f"libaseha_fw-{digest[:16]}.so"
+    return ffi, lib, module.parent / library_name(digest)
 
 
-def _bind_abi(blob: bytes, path: Path, digest: str, firmware_dir: Path) -> tuple[Any, Any, Path]:
+def _bind_abi(blob: bytes, path: Path, digest: str, texts: list[str]) -> tuple[Any, Any, Path]:
     from cffi import FFI
 
-    tmp = Path(tempfile.mkdtemp(prefix="aseha-sil-"))
-    copy = tmp / f"libaseha_fw-{digest[:16]}.so"
+    copy = Path(tempfile.mkdtemp(prefix="aseha-sil-")) / library_name(digest)
     copy.write_bytes(blob)
     shutil.copymode(path, copy)
     ffi = FFI()
-    for text in _cdefs(firmware_dir)[0]:
+    for text in texts:
         ffi.cdef(text)
     return ffi, ffi.dlopen(str(copy)), copy
 
@@ -202,21 +200,22 @@ def load_firmware(firmware_dir: Path = FIRMWARE_DIR, mode: str | None = None) ->
         fw = _loaded.get((digest, asked))
         if fw is not None:
             return fw
+        texts, macros = _cdefs(firmware_dir)
         note = ""
         bound: tuple[Any, Any, Path] | None = None
         if asked != "abi":
             try:
-                bound = _bind_api(firmware_dir, path, digest)
+                bound = _bind_api(firmware_dir, path, digest, texts)
             except ApiBuildError as exc:
                 if asked == "api":
                     raise FirmwareBuildError(f"cffi API mode: {exc}") from exc
                 note = str(exc)
         kind = "api" if bound is not None else "abi"
-        ffi, lib, copy = bound if bound is not None else _bind_abi(blob, path, digest, firmware_dir)
+        ffi, lib, copy = bound if bound is not None else _bind_abi(blob, path, digest, texts)
         for i, name in enumerate(ABI_STRUCTS):
             c_size, py_size = int(lib.ecu_abi_size(i)), ffi.sizeof(name)
             if c_size != py_size:
                 raise RuntimeError(f"firmware ABI mismatch: sizeof({name}) is {c_size} in C, {py_size} in cffi")
-        fw = Firmware(ffi, lib, _cdefs(firmware_dir)[1], copy, digest, kind, note)
+        fw = Firmware(ffi, lib, macros, copy, digest, kind, note)
         _loaded[(digest, asked)] = fw
         return fw
