@@ -90,6 +90,8 @@ class EcuNode:
         self.status_every, self.stale_us = status_every, stale_us
         self.grid_phase_us = grid_phase_us
         self.bridge_us = bridge_us if bridge_us is not None else period_us + period_us // 2
+        if self.bridge_us < period_us:  # (a deadline then never moves earlier: see _deadline)
+            raise ValueError(f"bridge_us must be at least one period ({period_us} us), got {self.bridge_us}")
         self.on_output = on_output
         self.can: CanLayer = can_layer if can_layer is not None else make_can_layer("mil", stale_us)
         self.rx_frames = 0  # frames delivered to the ECU (its own are not)
@@ -101,7 +103,12 @@ class EcuNode:
         self.k_last = -1  # the slot of the last release
         self._pending: tuple[int, Sample] | None = None  # newest accepted sample not yet used
         self._sent: set[int] = set()  # slots a command was computed for (the last 32)
-        self._deadline_seq = 0
+        # the bridge deadline (arrival release): one timer, re-armed (see _deadline): the newest
+        # release's deadline and the scheduler's order key reserved then; whether one is queued
+        self._deadline_us = 0
+        self._deadline_key = 0
+        self._deadline_armed = False
+        self._deadline_cb = self._deadline
         medium.attach(NAME, self.on_frame)
         if self.release == "timer":
             sched.at(phase_us, self._timer)
@@ -141,9 +148,26 @@ class EcuNode:
             self._task(t_us)
         self.sched.at(t_us + self.period_us, self._timer)
 
-    def _deadline(self, t_us: int, seq: int) -> None:
-        if seq == self._deadline_seq:
-            self._task(t_us)  # no newer sample in time: bridge the next slot
+    def _arm_deadline(self, due_us: int) -> None:
+        """Bridge the next slot at ``due_us`` unless a newer sample comes first (arrival release)."""
+        self._deadline_us = due_us
+        self._deadline_key = self.sched.reserve()
+        if not self._deadline_armed:
+            self._deadline_armed = True
+            self.sched.at_reserved(due_us, self._deadline_cb, PRIO_TASK, self._deadline_key)
+
+    def _deadline(self, t_us: int) -> None:
+        """The bridge deadline: one queued event instead of one per release. When releases came
+        since it was armed, it moves on to the newest one's deadline, ordered by the key reserved
+        at that release: the same place in the run as a deadline event queued then; the events it
+        skips are those that would have found a newer release and done nothing. With ``bridge_us``
+        at least one period a newer release's deadline is never earlier than the one queued."""
+        due = self._deadline_us
+        if due > t_us:
+            self.sched.at_reserved(due, self._deadline_cb, PRIO_TASK, self._deadline_key)
+            return
+        self._deadline_armed = False
+        self._task(t_us)  # no newer sample in time: bridge the next slot
 
     def _task(self, t_us: int) -> None:
         self.can.release(t_us)  # counts staleness
@@ -190,10 +214,7 @@ class EcuNode:
         if self.release == "arrival":
             # the next slot is due one period after this one's sample arrived; bridge it if its
             # sample is bridge_us late (after a bridged release: one period, keeping the grid)
-            self._deadline_seq += 1
-            seq = self._deadline_seq
-            wait = self.bridge_us if pending is not None else self.period_us
-            self.sched.at(t_us + wait, lambda t: self._deadline(t, seq))
+            self._arm_deadline(t_us + (self.bridge_us if pending is not None else self.period_us))
 
     def _send(self, out: EcuOutput, n: int, k: int) -> None:
         mode = int(out.mode)

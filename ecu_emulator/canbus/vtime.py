@@ -95,16 +95,6 @@ class Scheduler:
         return not h or h[0][0] > t_us or h[0][1] > prio
 
 
-@dataclass(slots=True)
-class Frame:
-    """A frame queued for the bus (what a CAN controller's mailbox holds)."""
-
-    arbitration_id: int
-    data: bytes
-    sender: str
-    queued_us: int
-
-
 @dataclass
 class BusStats:
     busy_us: float = 0.0
@@ -210,15 +200,21 @@ class CanMedium:
         self.latency_us: dict[tuple[str, int], int] = {}  # (receiver, id) -> extra delay
         self.faults: dict[str, FaultPipeline] = {}  # receiver -> what happens to the frames it gets
         self.listeners: list[can.Listener] = []
-        self._pending: list[tuple[int, int, Frame]] = []  # (id, seq, frame): arbitration order
+        # the frames queued in the controllers, in arbitration order (id, then queue order):
+        # (arbitration_id, seq, data, sender, queued_us); a tuple, not a record: one per frame
+        self._pending: list[tuple[int, int, bytes, str, int]] = []
         self._seq = itertools.count()
         self._busy = False  # a frame is on the wire or an arbitration is scheduled
-        self._wire: tuple[Frame, int] | None = None  # the frame on the wire and its start of frame
+        # the frame on the wire: (arbitration_id, data, sender, start of frame)
+        self._wire: tuple[int, bytes, str, int] | None = None
         self._frame_bits = frame_bits
         self._arbitrate_cb: Action = self._arbitrate  # bound once: one event per arbitration, per frame end
         self._finish_cb: Action = self._finish
         self._others: dict[str, list[tuple[str, can.BusABC]]] = {}
         self._plain: set[str] = set()
+        # per sender with exactly one other port: (node, its port, its handler, whether the frames
+        # it gets take no latency and no fault pipeline); the two-node bench's fast path
+        self._pair: dict[str, tuple[str, can.BusABC, FrameHandler, bool]] = {}
         # the frame handed to python-can's send, refilled each time (none: a new one each time)
         self._outgoing: can.Message | None = (
             WireMessage(is_extended_id=False, channel=channel) if interface in _SEND_COPIES else None
@@ -237,6 +233,12 @@ class CanMedium:
         """The nodes whose frames take no latency and no fault pipeline (delivered as they end)."""
         delayed = {n for n, _ in self.latency_us}
         self._plain = {n for n in self.ports if n not in self.faults and n not in delayed}
+        self._pair = {
+            sender: (node, port, self.handlers[node], node in self._plain)
+            for sender, others in self._others.items()
+            if len(others) == 1
+            for node, port in others
+        }
 
     def set_faults(self, receiver: str, pipeline: FaultPipeline) -> None:
         """Pass every frame ``receiver`` gets through ``pipeline`` (``canbus.faults``), in virtual
@@ -252,10 +254,7 @@ class CanMedium:
 
     def transmit(self, sender: str, arbitration_id: int, data: bytes) -> None:
         """Queue a frame in ``sender``'s controller at the current virtual time."""
-        now = self.sched.now_us
-        heapq.heappush(
-            self._pending, (arbitration_id, next(self._seq), Frame(arbitration_id, bytes(data), sender, now))
-        )
+        heapq.heappush(self._pending, (arbitration_id, next(self._seq), bytes(data), sender, self.sched.now_us))
         if not self._busy:
             self._busy = True
             self.sched.after_instant(self._arbitrate_cb)
@@ -265,25 +264,24 @@ class CanMedium:
         if not self._pending:
             self._busy = False
             return
-        f = heapq.heappop(self._pending)[2]
+        fid, _, data, sender, queued_us = heapq.heappop(self._pending)
         st = self.stats
-        wait = t_us - f.queued_us
+        wait = t_us - queued_us
         if wait > st.max_wait_us:
             st.max_wait_us = wait
         # the same figures as frame_bits_on_wire and frame_duration_us, the length computed once
         timing = self.timing
-        bits = frame_bits_worst_case(len(f.data)) if timing == "worst" else self._frame_bits(f.arbitration_id, f.data)
+        bits = frame_bits_worst_case(len(data)) if timing == "worst" else self._frame_bits(fid, data)
         st.busy_us += bits * 1e6 / self.bitrate
-        self._wire = (f, t_us)
+        self._wire = (fid, data, sender, t_us)
         self.sched.at(t_us if timing == "ideal" else t_us + bits * 1_000_000 // self.bitrate, self._finish_cb, PRIO_BUS)
 
     def _finish(self, t_us: int) -> None:
         """End of the frame on the wire: through python-can to every other port, then to the
         receivers; the next arbitration if frames are waiting, else the bus is idle."""
         assert self._wire is not None
-        f, sof_us = self._wire
+        fid, data, sender, sof_us = self._wire
         self._wire = None
-        fid, data, sender = f.arbitration_id, f.data, f.sender
         msg = self._outgoing
         if msg is None or self.listeners:  # a listener may keep the message: a new one each frame
             msg = WireMessage(
@@ -298,22 +296,23 @@ class CanMedium:
         per_id[fid] = per_id.get(fid, 0) + 1
         for lst in self.listeners:
             lst.on_message_received(msg)
-        others = self._others[sender]
-        if len(others) == 1:
+        pair = self._pair.get(sender)
+        if pair is not None:
             # the bench's two nodes: the one other port usually holds just this frame
-            node, port = others[0]
+            node, port, handler, plain = pair
             got = port.recv(timeout=self.recv_timeout_s)
             if got is not None and got.arbitration_id == fid and got.data == data:
-                if node in self._plain and self.sched.nothing_due(t_us, PRIO_DELIVER):
-                    self.handlers[node](t_us, got, sof_us)  # as in _dispatch, with nothing to look up
+                h = self.sched._heap  # as nothing_due(t_us, PRIO_DELIVER), inline
+                if plain and (not h or h[0][0] > t_us or h[0][1] > PRIO_DELIVER):
+                    handler(t_us, got, sof_us)  # as in _dispatch, with nothing to look up
                 else:
                     self._dispatch([(node, got, sof_us)], t_us)
             else:
-                self._dispatch(self._read(node, port, got, f, t_us, sof_us, []), t_us)
+                self._dispatch(self._read(node, port, got, fid, data, t_us, sof_us, []), t_us)
         else:
             got_frames: list[tuple[str, can.Message, int]] = []
-            for node, port in others:
-                self._read(node, port, port.recv(timeout=self.recv_timeout_s), f, t_us, sof_us, got_frames)
+            for node, port in self._others[sender]:
+                self._read(node, port, port.recv(timeout=self.recv_timeout_s), fid, data, t_us, sof_us, got_frames)
             self._dispatch(got_frames, t_us)
         # frames queued until now compete at this instant; otherwise the next one queued starts
         # an arbitration at its own instant (transmit), which is the same
@@ -327,12 +326,13 @@ class CanMedium:
         node: str,
         port: can.BusABC,
         got: can.Message | None,
-        f: Frame,
+        fid: int,
+        data: bytes,
         t_us: int,
         sof_us: int,
         into: list[tuple[str, can.Message, int]],
     ) -> list[tuple[str, can.Message, int]]:
-        """What ``node``'s port holds at the end of frame ``f``, from ``got`` (its first read) on.
+        """What ``node``'s port holds at the end of frame ``fid``/``data``, from ``got`` (its first read) on.
 
         On a bus shared with other programs (remote, socketcan) the port may hold foreign frames
         queued before this one: each is received as what it is, at this instant, and the port is
@@ -340,7 +340,7 @@ class CanMedium:
         bench's own (a duplicate of it sent by someone else is a foreign frame)."""
         st = self.stats
         while got is not None:  # None: the interface lost it, nothing to deliver
-            if got.arbitration_id == f.arbitration_id and got.data == f.data:
+            if got.arbitration_id == fid and got.data == data:
                 into.append((node, got, sof_us))
                 break
             key = (node, got.arbitration_id)
