@@ -114,6 +114,30 @@ def test_c_valve_command_checks_equal_cantools_decode_and_the_e2e_receiver(
             assert {k: raw[k] for k in got.signals} == dict(got.signals)
 
 
+@settings(max_examples=300, deadline=None)
+@given(st.lists(valve_frames(), min_size=1, max_size=40))
+def test_c_decode_command_equals_the_reference_decode(fw: Firmware, frames: list[tuple[int, bytes]]) -> None:
+    """The plant's per-command path (no record for an accepted command) against the reference's
+    full decode: the same command, as the same double and ints, and the same refusal record."""
+    ref, c = PyPlantCodec(), CPlantCodec(fw)
+    for fid, data in frames:
+        want = ref.decode(fid, data)
+        got = c.decode_command(fid, data)
+        if want.accepted:
+            assert isinstance(got, tuple), (hex(fid), data.hex(), got)
+            u, mode, sensor_counter, lost = got
+            assert math.copysign(1.0, u) == math.copysign(1.0, want.signals["u"])  # -0.0 stays -0.0
+            assert (u, mode, sensor_counter, lost) == (
+                want.signals["u"],
+                want.signals["mode"],
+                want.signals["SensorCounter"],
+                want.lost,
+            )
+            assert type(u) is float and type(mode) is int and type(sensor_counter) is int
+        else:
+            assert got == want, (hex(fid), data.hex())
+
+
 @settings(max_examples=500, deadline=None)
 @given(st.integers(0, 0x7FF), st.binary(min_size=0, max_size=8))
 def test_c_frame_length_equals_the_reference(fw: Firmware, fid: int, data: bytes) -> None:

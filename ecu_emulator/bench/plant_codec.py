@@ -26,6 +26,7 @@ _SENSORS = codec.message(codec.PLANT_SENSORS)
 _VALVE = codec.message(codec.VALVE_COMMAND)
 VALVE_ID = _VALVE.frame_id
 SENSORS_ID = _SENSORS.frame_id
+_OK = codec.RxStatus.OK
 
 
 class PlantCodec(Protocol):
@@ -41,6 +42,23 @@ class PlantCodec(Protocol):
     def decode(self, frame_id: int, data: bytes) -> codec.DecodedFrame:
         """One received frame, checked as ``codec.Receiver.decode`` does (E2E state kept)."""
         ...
+
+    def decode_command(self, frame_id: int, data: bytes) -> Command | codec.DecodedFrame:
+        """``decode``, with an accepted ``ValveCommand`` given as its ``Command`` (what the valve
+        needs, without the record); any other outcome as ``decode``'s record."""
+        ...
+
+
+Command = tuple[float, int, int, int]
+"""An accepted ``ValveCommand``: (u in A, mode, SensorCounter, frames lost before it)."""
+
+
+def command_of(f: codec.DecodedFrame) -> Command | codec.DecodedFrame:
+    """``decode_command``'s answer from ``decode``'s."""
+    if not f.accepted:
+        return f
+    s = f.signals
+    return float(s["u"]), int(s["mode"]), int(s["SensorCounter"]), f.lost
 
 
 class PyPlantCodec:
@@ -58,6 +76,9 @@ class PyPlantCodec:
         return codec.encode_plant_sensors(
             x_L, P_p, P_r, self.tx.next_counter(), cmd_counter=cmd_counter, cmd_age_us=cmd_age_us, saturate=True
         )
+
+    def decode_command(self, frame_id: int, data: bytes) -> Command | codec.DecodedFrame:
+        return command_of(self.decode(frame_id, data))
 
     def decode(self, frame_id: int, data: bytes) -> codec.DecodedFrame:
         return self.rx.decode(frame_id, data)
@@ -135,3 +156,14 @@ class CPlantCodec:
             "mode": self._mode[0],
         }
         return codec.DecodedFrame(frame_id, codec.VALVE_COMMAND, status, signals, counter, lost, reason)
+
+    def decode_command(self, frame_id: int, data: bytes) -> Command | codec.DecodedFrame:
+        """``decode``'s outcome without its record for an accepted command (the same numbers:
+        ``u`` is the same double, the integers the same)."""
+        if frame_id != VALVE_ID or self._decode(data, len(data), self._u, self._mode, self._sc, self._ctr) != self._ok:
+            return self.rx.decode(frame_id, data)
+        counter = self._ctr[0]
+        status, lost, reason = codec.sequence_status(codec.VALVE_COMMAND, counter, self._valve_rx)
+        if status is not _OK and not status.accepted:
+            return codec.DecodedFrame(frame_id, codec.VALVE_COMMAND, status, {}, counter, 0, reason)
+        return float(self._u[0] * self._u_scale + self._u_offset), self._mode[0], self._sc[0], lost

@@ -120,17 +120,17 @@ class PlantNode:
             return  # status frames are for other listeners
         c = self.counters
         c.rx += 1
-        f = self.codec.decode(fid, bytes(msg.data))
-        if not f.accepted:
+        f = self.codec.decode_command(fid, bytes(msg.data))
+        if not isinstance(f, tuple):  # refused: the record says why
             c.rejected_by[f.status] += 1
             return
+        u, mode, sensor_counter, lost = f
         self.advance_to(t_us)
-        if int(f.signals["mode"]) in _APPLY_MODES:
-            u = float(f.signals["u"])
+        if mode in _APPLY_MODES:
             self.u = u if self.quantize_command is None else self.quantize_command(u)
         else:
             self.u = 0.0
-        self.cmd_counter = int(f.signals["SensorCounter"])
+        self.cmd_counter = sensor_counter
         self.cmd_since_us = t_us
         sampled = self._sample_us.get(self.cmd_counter)
         if sampled is not None and 0 <= t_us - sampled < 16 * self.period_us:
@@ -141,7 +141,7 @@ class PlantNode:
             self.failsafe_us += max(0, t_us - self._failsafe_from)
             self._failsafe_from = None
         c.applied += 1
-        c.lost += f.lost
+        c.lost += lost
         self._hold_from_us = t_us
         self._hold_key = self.sched.reserve()
         if not self._hold_armed:
