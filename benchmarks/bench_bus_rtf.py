@@ -14,14 +14,19 @@ an older commit of the bench, all in one run.
    same frames as plain ``can.Message`` objects cost more (``us_pythoncan_floor_plain``: python-can's
    generic copy); the old tree sent those, so its ratio is taken against that floor.
 3. Where a period's microseconds go (SIL, this tree): each part timed alone on the objects the
-   bench uses (median of repetitions), ``rest`` the remainder of the measured period (scheduler,
-   nodes, trace rows, status frames, the frame objects). Parts measured alone run on warm caches:
-   in the loop they cost more, which lands in ``rest``; ``us_pythoncan_in_loop`` is python-can's
-   time measured inside one instrumented run, for comparison with the floor.
+   bench uses (median of repetitions). ``medium_scheduler`` is the medium and the scheduler of
+   their own: ``medium_only_run``, the bench's frames at the bench's instants through
+   ``CanMedium`` and ``Scheduler`` with nodes that do nothing else (``us_medium_only``, timed in
+   every round beside the floor), less the floor and the frame length. ``rest`` is the remainder
+   of the measured period: the nodes' own Python (the plant and ECU nodes, the trace rows, the
+   calls into C). Parts measured alone run on warm caches: in the loop they cost more, which
+   lands in ``rest``; ``us_pythoncan_in_loop`` is python-can's time measured inside one
+   instrumented run, for comparison with the floor.
 
 4. With ``--callgrind`` (valgrind needed; a few minutes): instructions per period of each loop of
-   both trees and of the floor, counted by callgrind; these do not depend on what else the machine
-   runs, and their overhead ratio leaves out what the loop's cache misses add to python-can.
+   both trees, of the medium alone and of the floor, counted by callgrind; these do not depend on
+   what else the machine runs, and their overhead ratio leaves out what the loop's cache misses
+   add to python-can.
 
 Run: .venv/bin/python benchmarks/bench_bus_rtf.py [--json] [--rounds N] [--duration S]
      [--before COMMIT | --before none] [--callgrind]
@@ -128,6 +133,15 @@ b.shutdown()
 """
 
 
+# --callgrind: the medium and the scheduler alone (medium_only_run) for n periods
+MEDIUM_ONCE = r"""
+import sys
+sys.path.insert(0, sys.argv[1])
+import bench_bus_rtf
+bench_bus_rtf.medium_only_run(int(sys.argv[2]))
+"""
+
+
 def instructions(tree: Path, script: str, *args: str) -> int:
     """Instructions the process executes (valgrind --tool=callgrind), BLAS threads off (their
     spinning would count)."""
@@ -151,11 +165,16 @@ def callgrind_figures(trees: dict[str, Path], frames_per_period: float) -> dict[
                 lo = instructions(tree, LOOP_ONCE, loop, backend, "0.2")
                 hi = instructions(tree, LOOP_ONCE, loop, backend, "0.7")
                 out[f"{name}_{backend}_{loop}"] = (hi - lo) / 500
+    hi = instructions(ROOT, MEDIUM_ONCE, str(ROOT / "benchmarks"), "700")
+    out["now_medium_only"] = (hi - instructions(ROOT, MEDIUM_ONCE, str(ROOT / "benchmarks"), "200")) / 500
     for kind, key in (("wire", "pythoncan_floor"), ("plain", "pythoncan_floor_plain")):
         hi = instructions(ROOT, FLOOR_ONCE, "11000", kind)
         per_frame = (hi - instructions(ROOT, FLOOR_ONCE, "1000", kind)) / 10000
         out[key] = per_frame * frames_per_period
     out["overhead_ratio"] = (out["now_sil_bus"] - out["now_sil_nobus"]) / out["pythoncan_floor"]
+    # of what the bus adds: the medium and scheduler with python-can, and the nodes beyond them
+    out["medium_only_ratio"] = out["now_medium_only"] / out["pythoncan_floor"]
+    out["nodes_beyond_medium"] = out["now_sil_bus"] - out["now_sil_nobus"] - out["now_medium_only"]
     if "before_sil_bus" in out:
         plain = out["pythoncan_floor_plain"]  # the old tree sent plain can.Message objects
         out["before_overhead_ratio"] = (out["before_sil_bus"] - out["before_sil_nobus"]) / plain
@@ -250,6 +269,52 @@ def pythoncan_in_loop_us(duration: float) -> float:
     finally:
         VirtualBus.send, can.BusABC.recv = send, recv  # type: ignore[method-assign]
     return spent[0] / 1e3 / len(r.trace.t)
+
+
+def medium_only_run(periods: int, status_every: int = 10) -> float:
+    """The medium and the scheduler alone, with the bench's frames and timing but nodes that do
+    nothing else: PlantSensors queued every 1 ms, the ValveCommand queued on its arrival and the
+    two status frames with every ``status_every``-th, through ``CanMedium`` (exact timing, the C
+    frame length, python-can's virtual bus); wall seconds of ``periods`` periods. Less python-can's
+    floor and the frame length, it is what the medium and the scheduler cost of their own."""
+    from ecu_emulator.bench import host_c
+    from ecu_emulator.canbus import codec
+    from ecu_emulator.canbus.vtime import CanMedium, Scheduler
+
+    fw = host_c.load()
+    sched = Scheduler()
+    medium = CanMedium(
+        sched, "virtual", "bench-medium-only", frame_bits=host_c.c_frame_bits(fw) if fw else codec.frame_bits
+    )
+    frames = period_frames(2.0 + 2.0 / status_every)
+    sensors = [d for fid, d in frames if fid == 0x110]
+    valve = [d for fid, d in frames if fid == 0x100]
+    status = [(fid, d) for fid, d in frames if fid in (0x300, 0x301)]
+    n = [0, 0]
+
+    def sample(t_us: int) -> None:
+        medium.transmit("PLANT", 0x110, sensors[n[0] % len(sensors)])
+        n[0] += 1
+        sched.at(t_us + 1000, sample)
+
+    def ecu_rx(t_us: int, msg: can.Message, sof_us: int) -> None:
+        if msg.arbitration_id != 0x110:
+            return
+        k = n[1]
+        n[1] += 1
+        medium.transmit("ECU", 0x100, valve[k % len(valve)])
+        if k % status_every == 0:
+            for fid, d in status[:2]:
+                medium.transmit("ECU", fid, d)
+
+    medium.attach("PLANT", lambda t, m, s: None)
+    medium.attach("ECU", ecu_rx)
+    sched.at(0, sample)
+    t0 = time.perf_counter()
+    sched.run_until(periods * 1000 - 1)
+    wall = time.perf_counter() - t0
+    medium.shutdown()
+    return wall
 
 
 def parts_us(frames_per_period: float, actuation_us: float) -> dict[str, float]:
@@ -370,12 +435,14 @@ def main() -> None:
         old_runs: list[dict[str, Any]] = []
         floors: list[float] = []
         floors_plain: list[float] = []
+        mediums: list[float] = []
         for _ in range(a.rounds):
             new_runs.append(run_loops(ROOT, a.duration))
             # the floor in every round, beside the loops: the machine's speed drifts within minutes
             fpp = new_runs[-1]["sil_frames_per_period"]
             floors.append(pythoncan_floor_us(period_frames(fpp), "bench-floor") * fpp)
             floors_plain.append(pythoncan_floor_us(period_frames(fpp), "bench-floor-plain", can.Message) * fpp)
+            mediums.append(statistics.median(medium_only_run(2000) for _ in range(5)) / 2000 * 1e6)
             if new_runs[0]["cffi"] == "api":  # and the same tree through ffi.dlopen
                 abi_runs.append(run_loops(ROOT, a.duration, "abi"))
             if old is not None:
@@ -396,6 +463,8 @@ def main() -> None:
     parts = parts_us(fpp, new_runs[0]["sil_actuation_us"])
     floor, floor_plain = statistics.median(floors), statistics.median(floors_plain)
     parts["pythoncan_send_recv"] = floor
+    medium = statistics.median(mediums)
+    parts["medium_scheduler"] = medium - floor - parts["frame_length"]
     parts["rest"] = new["sil_bus"] - sum(parts.values())
     in_loop = pythoncan_in_loop_us(min(a.duration, 2.0))
     res: dict[str, Any] = {
@@ -410,6 +479,11 @@ def main() -> None:
         "frames_per_period": fpp,
         "us_pythoncan_in_loop": in_loop,
         "us_bench_own": new["sil_bus"] - new["sil_nobus"] - in_loop,  # what the bus adds beyond python-can
+        # the medium and the scheduler alone with the same frames (python-can and frame length in)
+        "us_medium_only": medium,
+        "medium_only_ratio": medium / floor,
+        # what the nodes add beyond the medium: codec, CAN layer, the extra integration, glue
+        "us_nodes_beyond_medium": new["sil_bus"] - new["sil_nobus"] - medium,
         "mil": {"us_per_period_bus": new["mil_bus"], "us_per_period_nobus": new["mil_nobus"]},
         "cffi": new_runs[0]["cffi"],
         "us_c_call": c_call_us(),  # per binding
@@ -446,6 +520,10 @@ def main() -> None:
         f"  the same frames as plain can.Message: floor {floor_plain:.1f} us, "
         f"ratio {res['overhead_ratio_plain_floor']:.2f}; the bench's own part beyond python-can "
         f"{res['us_bench_own']:.1f} us"
+    )
+    print(
+        f"  the medium and scheduler alone with these frames {medium:.1f} us ({res['medium_only_ratio']:.2f} x the "
+        f"floor); the nodes beyond them {res['us_nodes_beyond_medium']:.1f} us"
     )
     print(f"  real-time factor over the bus {res['rtf_bus']:.1f}x (cffi {res['cffi']})")
     calls = ", ".join(f"{k} {v:.2f} us" for k, v in res["us_c_call"].items())
