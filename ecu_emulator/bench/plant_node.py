@@ -96,7 +96,9 @@ class PlantNode:
         if t_us <= self.t_us:
             return
         dt = (t_us - self.t_us) * 1e-6
-        n = max(1, math.ceil(dt / self.max_step_s - 1e-9))
+        n = math.ceil(dt / self.max_step_s - 1e-9)
+        if n < 1:
+            n = 1
         self.plant.advance(self.u, dt, n)
         self.plant.t = t_us * 1e-6
         self.t_us = t_us

@@ -22,6 +22,8 @@ Q_W_OPT = codec.resolution(codec.ECU_STATUS2, "w_opt")
 Q_K = codec.resolution(codec.ECU_STATUS2, "k")
 K_MAX = codec.signal_maximum(codec.ECU_STATUS2, "k")
 U32 = 1 << 32
+I32_MAX = 2**31 - 1
+I32_MIN = -(2**31)
 _COUNTER_FIELDS = RxCounters.field_names()
 
 
@@ -73,7 +75,11 @@ class CCanLayer:
         return self._latest if self._mailbox.valid else None
 
     def pack_valve(self, u_A: float, mode: int, sensor_counter: int | None = None) -> bytes:
-        u_nA = max(-(2**31), min(2**31 - 1, round(u_A * 1e9)))
+        u_nA = round(u_A * 1e9)  # saturated to int32 (comparisons: cheaper than min/max calls)
+        if u_nA > I32_MAX:
+            u_nA = I32_MAX
+        elif u_nA < I32_MIN:
+            u_nA = I32_MIN
         if sensor_counter is not None:
             self.lib.ecu_can_set_sensor_counter(self.ecu, sensor_counter & 0x0F)
         self.lib.ecu_can_pack_valve_command(self.ecu, u_nA, mode, self._out)

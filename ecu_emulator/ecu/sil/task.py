@@ -167,7 +167,11 @@ class SilEcu:
             ev = es = eav = ea = 0
         else:
             ev, es = 1, e.src % U32
-            eav, ea = (0, 0) if e.age_us is None else (1, max(0, min(e.age_us, U32 - 1)))
+            a = e.age_us
+            if a is None:
+                eav, ea = 0, 0
+            else:  # clamped to [0, 2^32 - 1] (comparisons: cheaper than min/max calls)
+                eav, ea = 1, (a if 0 <= a < U32 else (0 if a < 0 else U32 - 1))
         x, pp, pr, have = (0.0, 0.0, 0.0, 0) if m is None else (m.x_L, m.P_p, m.P_r, 1)
         o = self._o
         step(
