@@ -144,8 +144,10 @@ bench_bus_rtf.medium_only_run(int(sys.argv[2]))
 
 def instructions(tree: Path, script: str, *args: str) -> int:
     """Instructions the process executes (valgrind --tool=callgrind), BLAS threads off (their
-    spinning would count)."""
+    spinning would count) and string hashing fixed (random hashes moved the counts by up to 3 %
+    between runs of the same tree)."""
     env = {**os.environ, "PYTHONPATH": str(tree), "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
+    env["PYTHONHASHSEED"] = "0"  # str hashes fixed: set and dict layouts, so the count, repeat run to run
     cmd = ["valgrind", "--tool=callgrind", "--callgrind-out-file=/dev/null", sys.executable, "-c", script, *args]
     proc = subprocess.run(cmd, cwd=tree, env=env, capture_output=True, text=True, check=False)
     for line in proc.stderr.splitlines():
