@@ -114,6 +114,7 @@ class CPlantCodec:
         self._decode = fw.lib.bench_valve_command_decode
         self._ok = fw.macros["BENCH_VALVE_OK"]
         self._out = self.ffi.new("uint8_t[8]")
+        self._out_bytes = self.ffi.buffer(self._out)  # [:] is bytes, 5 times faster than bytes(cdata)
         self._u = self.ffi.new("int32_t *")
         self._mode = self.ffi.new("uint8_t *")
         self._sc = self.ffi.new("uint8_t *")
@@ -141,7 +142,8 @@ class CPlantCodec:
         if self._encode(self._scalings, x_L, P_p, P_r, cmd_counter, age, counter, self._out):
             for sc, v in ((self._x, x_L), (self._pp, P_p), (self._pr, P_r), (self._cc, cmd_counter)):
                 sc.raw(v)  # a NaN: the reference's error names the signal
-        return bytes(self._out)
+        frame: bytes = self._out_bytes[:]
+        return frame
 
     def decode(self, frame_id: int, data: bytes) -> codec.DecodedFrame:
         if frame_id != VALVE_ID or self._decode(data, len(data), self._u, self._mode, self._sc, self._ctr) != self._ok:

@@ -44,6 +44,7 @@ class CCanLayer:
         if self.ecu.cfg.stale_timeout_us != stale_us:  # a cdef that drifted from the library
             raise RuntimeError("ecu_can_t layout of the cdef does not match the library")
         self._out = self.ffi.new("uint8_t[8]")
+        self._out_bytes = self.ffi.buffer(self._out)  # [:] is bytes, 5 times faster than bytes(cdata)
         self._latest: Sample | None = None
         self._mailbox = self.ecu.mailbox
 
@@ -83,10 +84,11 @@ class CCanLayer:
         if sensor_counter is not None:
             self.lib.ecu_can_set_sensor_counter(self.ecu, sensor_counter & 0x0F)
         self.lib.ecu_can_pack_valve_command(self.ecu, u_nA, mode, self._out)
-        return bytes(self._out)
+        frame: bytes = self._out_bytes[:]
+        return frame
 
     def pack_status(self, mode: int, xi1: float, z4: float, w: float, k: float) -> tuple[bytes, bytes]:
         self.lib.ecu_can_pack_status1(self.ecu, mode, _raw(xi1, Q_XI1), _raw(z4, Q_Z4), self._out)
-        s1 = bytes(self._out)
+        s1 = self._out_bytes[:]
         self.lib.ecu_can_pack_status2(self.ecu, _raw(w, Q_W_OPT), _raw(min(k, K_MAX), Q_K), self._out)
-        return s1, bytes(self._out)
+        return s1, self._out_bytes[:]
