@@ -145,27 +145,33 @@ class CPlantCodec:
         frame: bytes = self._out_bytes[:]
         return frame
 
-    def decode(self, frame_id: int, data: bytes) -> codec.DecodedFrame:
+    def _check(self, frame_id: int, data: bytes) -> tuple[codec.RxStatus, int, str] | codec.DecodedFrame:
+        """The C's checks (id, DLC, CRC) and the E2E counter of one frame: (status, lost, reason)
+        for an accepted ValveCommand, whose values the C left in its buffers; else the record of a
+        refusal (a frame the C does not accept: the reference's own words)."""
         if frame_id != VALVE_ID or self._decode(data, len(data), self._u, self._mode, self._sc, self._ctr) != self._ok:
             return self.rx.decode(frame_id, data)  # not a ValveCommand, or rejected: the reference's words
-        counter = self._ctr[0]
-        status, lost, reason = codec.sequence_status(codec.VALVE_COMMAND, counter, self._valve_rx)
-        if not status.accepted:
-            return codec.DecodedFrame(frame_id, codec.VALVE_COMMAND, status, {}, counter, 0, reason)
+        status, lost, reason = codec.sequence_status(codec.VALVE_COMMAND, self._ctr[0], self._valve_rx)
+        if status is not _OK and not status.accepted:
+            return codec.DecodedFrame(frame_id, codec.VALVE_COMMAND, status, {}, self._ctr[0], 0, reason)
+        return status, lost, reason
+
+    def decode(self, frame_id: int, data: bytes) -> codec.DecodedFrame:
+        r = self._check(frame_id, data)
+        if not isinstance(r, tuple):
+            return r
+        status, lost, reason = r
         signals = {
             "SensorCounter": self._sc[0],
             "u": self._u[0] * self._u_scale + self._u_offset,
             "mode": self._mode[0],
         }
-        return codec.DecodedFrame(frame_id, codec.VALVE_COMMAND, status, signals, counter, lost, reason)
+        return codec.DecodedFrame(frame_id, codec.VALVE_COMMAND, status, signals, self._ctr[0], lost, reason)
 
     def decode_command(self, frame_id: int, data: bytes) -> Command | codec.DecodedFrame:
         """``decode``'s outcome without its record for an accepted command (the same numbers:
         ``u`` is the same double, the integers the same)."""
-        if frame_id != VALVE_ID or self._decode(data, len(data), self._u, self._mode, self._sc, self._ctr) != self._ok:
-            return self.rx.decode(frame_id, data)
-        counter = self._ctr[0]
-        status, lost, reason = codec.sequence_status(codec.VALVE_COMMAND, counter, self._valve_rx)
-        if status is not _OK and not status.accepted:
-            return codec.DecodedFrame(frame_id, codec.VALVE_COMMAND, status, {}, counter, 0, reason)
-        return float(self._u[0] * self._u_scale + self._u_offset), self._mode[0], self._sc[0], lost
+        r = self._check(frame_id, data)
+        if not isinstance(r, tuple):
+            return r
+        return float(self._u[0] * self._u_scale + self._u_offset), self._mode[0], self._sc[0], r[1]

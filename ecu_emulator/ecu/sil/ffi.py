@@ -138,12 +138,15 @@ _lock = threading.Lock()
 _loaded: dict[tuple[str, str], Firmware] = {}  # (digest, mode asked for) -> binding
 
 
+def _checked_mode(mode: str, what: str) -> str:
+    if mode not in CFFI_MODES:
+        raise FirmwareBuildError(f"{what} must be one of {', '.join(CFFI_MODES)}, not {mode!r}")
+    return mode
+
+
 def cffi_mode() -> str:
     """``ASEHA_CFFI`` (default ``auto``), checked."""
-    mode = os.environ.get("ASEHA_CFFI", "auto").strip().lower() or "auto"
-    if mode not in CFFI_MODES:
-        raise FirmwareBuildError(f"ASEHA_CFFI must be one of {', '.join(CFFI_MODES)}, not {mode!r}")
-    return mode
+    return _checked_mode(os.environ.get("ASEHA_CFFI", "auto").strip().lower() or "auto", "ASEHA_CFFI")
 
 
 def _cdefs(firmware_dir: Path) -> tuple[list[str], dict[str, int]]:
@@ -190,9 +193,7 @@ def load_firmware(firmware_dir: Path = FIRMWARE_DIR, mode: str | None = None) ->
     @param mode  ``auto``, ``api`` or ``abi`` (module doc); None: ``ASEHA_CFFI``
     @raise FirmwareBuildError  the build failed, or API mode was asked for and cannot be had
     """
-    asked = cffi_mode() if mode is None else mode
-    if asked not in CFFI_MODES:
-        raise FirmwareBuildError(f"cffi mode must be one of {', '.join(CFFI_MODES)}, not {asked!r}")
+    asked = cffi_mode() if mode is None else _checked_mode(mode, "cffi mode")
     path = build_host_library(firmware_dir=firmware_dir)
     blob = path.read_bytes()
     digest = hashlib.sha256(blob).hexdigest()
