@@ -29,13 +29,14 @@ from conftest import C_WARN, c_compiler, host_firmware, missing
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from ecu_emulator.bench.common import initial_state
-from ecu_emulator.bench.plant_c import CPlant, compile_profile
+from ecu_emulator.bench.common import initial_state, true_d_ext
+from ecu_emulator.bench.plant_c import CPlant, compile_profile, make_true_d_ext
 from ecu_emulator.ecu.sil.ffi import Firmware
 from ecu_emulator.scenario import BUILTIN
 from plant_sim.disturbance import Disturbances, Noise, Profile, Sine, Step, Sum, Zero, paper_step
 from plant_sim.params import PlantParams
 from plant_sim.plant import Plant, PlantLimitError
+from plant_sim.third_order import ThirdOrderModel
 
 
 @pytest.fixture(scope="module")
@@ -93,6 +94,84 @@ def test_c_rhs_gives_the_same_doubles_as_plant_sim(
     scale = (0.05, 0.5, 0.6 * p.P_s, 0.6 * p.P_s, 3.0)
     s = [x + d * k for x, d, k in zip(s0, offsets, scale, strict=True)]
     assert bits(c.rhs(t, s, u)) == bits(ref.rhs(t, s, u))
+
+
+@settings(max_examples=150, deadline=None)
+@given(
+    st.sampled_from(sorted(BUILTIN)),
+    st.sampled_from([0.0, 2e-3]),
+    st.floats(0.0, 3.0),
+    st.one_of(st.floats(-0.2, 0.2), st.floats(-8.0, 8.0), st.sampled_from([0.0, -0.0])),
+    st.lists(st.floats(-1.0, 1.0), min_size=5, max_size=5),
+    st.lists(st.floats(-1e3, 1e3), min_size=5, max_size=5),
+)
+def test_c_d_ext_gives_the_same_doubles_as_true_d_ext(
+    fw: Firmware, name: str, tau: float, t: float, u: float, offsets: list[float], rate: list[float]
+) -> None:
+    """The trace's d_ext with the nominal model's terms in C (bench_model_d_ext): the same 64-bit
+    pattern as common.true_d_ext, with the spool lag (the spool's current acts) and without (the
+    command, clamped), currents of both signs (gamma's two branches, -0.0 included), and
+    pressures beyond the supply and below the tank (the guards under the square roots)."""
+    sc = BUILTIN[name]
+    p = sc.plant.with_(tau_sv=tau)
+    plant, model = Plant(p, sc.build_disturbances()), ThirdOrderModel(PlantParams())
+    s0 = initial_state(sc)
+    scale = (0.05, 0.5, 0.6 * p.P_s, 0.6 * p.P_s, 3.0)
+    s = [x + d * k for x, d, k in zip(s0, offsets, scale, strict=True)]
+    got = make_true_d_ext(fw, plant, model)(t, s, u, rate)
+    assert bits(got) == bits(true_d_ext(plant, model, t, s, u, rate))
+
+
+@settings(max_examples=150, deadline=None)
+@given(
+    st.lists(st.floats(0.5, 2.0), min_size=9, max_size=9),
+    st.floats(0.0, 2e5),
+    st.lists(st.floats(-1.0, 1.0), min_size=4, max_size=4),
+    st.floats(-3.0, 3.0),
+    st.floats(-50.0, 50.0),
+    st.floats(-1e4, 1e4),
+)
+def test_c_d_ext_of_any_nominal_model(
+    fw: Firmware, k: list[float], P_0: float, offsets: list[float], u: float, acc: float, jerk: float
+) -> None:
+    """The same doubles for nominal models other than the bench's (whose B equals its m_L, which
+    would hide a reordering of cl B / m_L): every constant the terms use scaled at random, the
+    return pressure above 0."""
+    d = PlantParams()
+    mp = d.with_(
+        A_p=d.A_p * k[0], A_r=d.A_r * k[1], V_p0=d.V_p0 * k[2], V_r0=d.V_r0 * k[3], B=d.B * k[4],
+        m_L=d.m_L * k[5], beta_e=d.beta_e * k[6], c_ip=d.c_ip * k[7], c_ep=d.c_ep * k[8], P_0=P_0,
+    )  # fmt: skip
+    sc = BUILTIN["step"]
+    plant, model = Plant(sc.plant, sc.build_disturbances()), ThirdOrderModel(mp)
+    s = [0.02 * offsets[0], 0.3 * offsets[1], mp.P_s * (0.5 + offsets[2]), mp.P_s * (0.5 + offsets[3]), u]
+    rate = [0.0, acc, 0.0, 0.0, 0.0]
+    want = true_d_ext(plant, model, 0.1, s, u, rate)
+    assert bits(make_true_d_ext(fw, plant, model)(0.1, s, u, rate)) == bits(want)
+
+
+def test_c_d_ext_leaves_nan_and_inf_to_python(fw: Firmware) -> None:
+    """A state that is not finite (a diverging run's last row) gives Python's NaN, bit for bit, an
+    infinite jerk Python's infinity, and a chamber volume of 0 (a state beyond the nominal
+    model's stroke) Python's ZeroDivisionError."""
+    sc = BUILTIN["step"]
+    plant, model = Plant(sc.plant, sc.build_disturbances()), ThirdOrderModel(PlantParams())
+    f = make_true_d_ext(fw, plant, model)
+    s0 = initial_state(sc)
+    rate = [0.0, 1.0, 2e6, -1e6, 0.0]
+    for s, r in (
+        ([math.nan, *s0[1:]], rate),
+        ([s0[0], math.inf, *s0[2:]], rate),
+        ([*s0[:2], -math.nan, *s0[3:]], rate),
+        (s0, [0.0, 1.0, math.inf, 0.0, 0.0]),
+        (s0, [0.0, math.nan, 0.0, 0.0, 0.0]),
+    ):
+        want = true_d_ext(plant, model, 0.5, s, 1e-3, r)
+        assert bits(f(0.5, s, 1e-3, r)) == bits(want)
+    empty = PlantParams().V_r0 / PlantParams().A_r  # x where the rod-side chamber is empty
+    with pytest.raises(ZeroDivisionError):
+        f(0.5, [empty, *s0[1:]], 1e-3, rate)
+    assert make_true_d_ext(None, plant, model)(0.5, s0, 1e-3, rate) == true_d_ext(plant, model, 0.5, s0, 1e-3, rate)
 
 
 # --------------------------------------------------------------------------------------------

@@ -4,6 +4,7 @@ initial state, the true disturbance d_ext the observer has to estimate, and the 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -34,7 +35,7 @@ class RunResult:
 
 
 def true_d_ext(
-    plant: Plant, model: ThirdOrderModel, t: float, s: list[float], u_cmd: float, rate: tuple[float, ...]
+    plant: Plant, model: ThirdOrderModel, t: float, s: Sequence[float], u_cmd: float, rate: Sequence[float]
 ) -> tuple[float, float]:
     """(acceleration, d_ext): the plant's jerk minus what the ECU's nominal eq. 6 model predicts from
     the true state and the applied current, i.e. the disturbance the observer has to estimate."""

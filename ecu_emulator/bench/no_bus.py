@@ -13,8 +13,8 @@ from collections.abc import Callable
 from dataclasses import replace
 
 from ecu_emulator.bench import host_c
-from ecu_emulator.bench.common import RunResult, initial_state, reference, true_d_ext
-from ecu_emulator.bench.plant_c import make_plant
+from ecu_emulator.bench.common import RunResult, initial_state, reference
+from ecu_emulator.bench.plant_c import make_plant, make_true_d_ext
 from ecu_emulator.bench.trace_rows import new_row, set_ecu, to_trace
 from ecu_emulator.config import ParamSet
 from ecu_emulator.ecu.factory import make_ecu
@@ -37,7 +37,8 @@ def run_closed_loop(
 ) -> RunResult:
     T = ps.ecu.T
     n = round(sc.duration / T)
-    plant = make_plant(host_c.load(), sc.plant, sc.build_disturbances())  # RK4 in C where it builds: same doubles
+    fw = host_c.load()
+    plant = make_plant(fw, sc.plant, sc.build_disturbances())  # RK4 in C where it builds: same doubles
     s0 = initial_state(sc)
     plant.set_state(s0)
     sensors = Sensors(sc.sensors, seed=sc.seed)
@@ -48,6 +49,7 @@ def run_closed_loop(
     T_us = round(T * 1e6)
     ecu = make_ecu(backend, ps, observer, controller)
     model = ThirdOrderModel(PlantParams())  # the ECU's nominal model: d_ext is what it must estimate
+    d_ext_of = make_true_d_ext(fw, plant, model)
     # The ECU starts its estimate at the first measured position, on the reference's velocity and
     # acceleration (it commands the trajectory from t = 0) and with no disturbance estimate.
     m0 = sensors.sample(s0[0], s0[2], s0[3])
@@ -70,7 +72,7 @@ def run_closed_loop(
         except PlantLimitError as exc:
             diverged = str(exc)
         # true state and true jerk-channel residual d_ext of eq. 6 (from the first RK4 stage)
-        acc, d_ext = true_d_ext(plant, model, t, s, out.u, plant.start_rate)
+        acc, d_ext = d_ext_of(t, s, out.u, plant.start_rate)
         row = new_row(t, s, acc, ref.x, out.u, d_ext)
         set_ecu(row, out)
         rows.append(row)

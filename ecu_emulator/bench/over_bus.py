@@ -27,11 +27,11 @@ from typing import Any
 import numpy as np
 
 from ecu_emulator.bench import host_c
-from ecu_emulator.bench.common import RunResult, initial_state, reference, true_d_ext
+from ecu_emulator.bench.common import RunResult, initial_state, reference
 from ecu_emulator.bench.ecu_node import EcuNode
 from ecu_emulator.bench.fault_plan import canonical_order, plan_faults, split_sources
 from ecu_emulator.bench.foreign_node import ForeignNode
-from ecu_emulator.bench.plant_c import make_plant
+from ecu_emulator.bench.plant_c import make_plant, make_true_d_ext
 from ecu_emulator.bench.plant_codec import CPlantCodec
 from ecu_emulator.bench.plant_node import HOLD_US, PlantNode
 from ecu_emulator.bench.trace_rows import new_row, set_ecu, to_trace
@@ -128,6 +128,7 @@ def run_over_bus(
     s0 = initial_state(sc)
     plant.set_state(s0)
     model = ThirdOrderModel(PlantParams())
+    d_ext_of = make_true_d_ext(fw, plant, model)  # the trace's d_ext (the model's terms in C)
     # One row per sensor sample: the plant's true state at the sampling instant, completed with the
     # ECU's output computed from that very sample when it arrives (NaN if the frame never did).
     rows: list[list[float]] = []
@@ -147,7 +148,7 @@ def run_over_bus(
         t = t_us * 1e-6
         s = plant.s
         rate = plant.rhs(t, s, u)
-        acc, d_ext = true_d_ext(plant, model, t, s, u, rate)
+        acc, d_ext = d_ext_of(t, s, u, rate)
         r = ref_at(t)
         row_of_sample[t_us] = len(rows)
         rows.append(new_row(t, s, acc, r.x, u, d_ext))

@@ -13,15 +13,22 @@ equal bit for bit; the bench's reference traces pin whole runs.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import functools
+import math
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
 
+from ecu_emulator.bench.common import true_d_ext
 from ecu_emulator.ecu.sil.ffi import Firmware
 from plant_sim.disturbance import Disturbances, Noise, Profile, Sine, Step, Sum, Zero
 from plant_sim.params import PlantParams
 from plant_sim.plant import Plant, PlantLimitError
+from plant_sim.third_order import ThirdOrderModel
+
+TrueDExt = Callable[[float, Sequence[float], float, Sequence[float]], tuple[float, float]]
+"""``(t, s, u_cmd, rate) -> (acceleration, d_ext)``: ``common.true_d_ext`` of one plant and model."""
 
 
 def _exact(x: object) -> float | None:
@@ -209,3 +216,33 @@ class CPlant(Plant):
 def make_plant(fw: Firmware | None, p: PlantParams, dist: Disturbances | None = None) -> Plant:
     """The C-integrated plant where the host library is there, else plant_sim's own."""
     return CPlant(fw, p, dist) if fw is not None else Plant(p, dist)
+
+
+def make_true_d_ext(fw: Firmware | None, plant: Plant, model: ThirdOrderModel) -> TrueDExt:
+    """``common.true_d_ext`` of ``plant`` against ``model``, with the model's terms in C
+    (``bench_model_d_ext``: the same doubles, tests/test_plant_c.py) where the host library is
+    there. The plant's jerk and the current acting are Python's. A result that is not finite is
+    computed again in Python: which NaN comes out of two depends on the order of operands, which
+    the C compiler may swap, and where a chamber volume is 0 Python raises ZeroDivisionError and
+    the C divides (a state beyond the nominal model's stroke)."""
+    if fw is None:
+        return functools.partial(true_d_ext, plant, model)
+    mp = model.p
+    m: Any = fw.ffi.new("bench_model_t *")
+    m.Ap, m.Ar, m.Vp0, m.Vr0 = mp.A_p, mp.A_r, mp.V_p0, mp.V_r0
+    m.B, m.mL, m.Ps, m.P0, m.g, m.cep = mp.B, mp.m_L, mp.P_s, mp.P_0, mp.g, mp.c_ep
+    m.bm, m.cl0, m.gq, m.beta0 = model._bm, model._cl0, model._gq, model._beta0
+    f = fw.lib.bench_model_d_ext
+    jerk_from_rate = plant.jerk_from_rate
+    lag = plant.p.tau_sv > 0.0
+    lo, hi = -plant.p.u_max, plant.p.u_max
+
+    def d_ext(t: float, s: Sequence[float], u_cmd: float, rate: Sequence[float]) -> tuple[float, float]:
+        acc = rate[1]
+        u = s[4] if lag else min(max(u_cmd, lo), hi)  # as true_d_ext
+        d: float = f(m, s[0], s[1], s[2], s[3], acc, jerk_from_rate(t, rate), u)
+        if not -math.inf < d < math.inf:
+            return true_d_ext(plant, model, t, s, u_cmd, rate)
+        return acc, d
+
+    return d_ext

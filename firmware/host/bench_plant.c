@@ -285,3 +285,30 @@ int32_t bench_plant_rk4_dist(const bench_plant_t *p, const bench_disturbances_t 
     }
     return r;
 }
+
+/* sqrt of a pressure drop, a negative one taken as 0 (terms' guard; NaN stays NaN) */
+static double sqrt_drop(double d)
+{
+    return sqrt((d < 0.0) ? 0.0 : d);
+}
+
+double bench_model_d_ext(const bench_model_t *m, double x, double v, double P_p, double P_r,
+                         double acc, double jerk, double u)
+{
+    double ApVp = m->Ap / (m->Vp0 + m->Ap * x);
+    double ArVr = m->Ar / (m->Vr0 - m->Ar * x);
+    double cl = m->cl0 * (ApVp + ArVr);
+    double alpha = -m->bm * (m->Ap * ApVp + m->Ar * ArVr) - cl * m->B / m->mL;
+    double beta = m->beta0 - cl;
+    double gamma;
+    if (u >= 0.0)
+    {
+        gamma = m->gq * (ApVp * sqrt_drop(m->Ps - P_p) + ArVr * sqrt_drop(P_r - m->P0));
+    }
+    else
+    {
+        gamma = m->gq * (ApVp * sqrt_drop(P_p - m->P0) + ArVr * sqrt_drop(m->Ps - P_r));
+    }
+    double dphy = -cl * m->g + m->bm * ArVr * m->cep * P_r;
+    return jerk - (alpha * v + beta * acc + gamma * u + dphy);
+}

@@ -171,6 +171,43 @@ int32_t bench_plant_rk4_dist(const bench_plant_t *p, const bench_disturbances_t 
 int32_t bench_plant_rhs_dist(const bench_plant_t *p, const bench_disturbances_t *d, double t,
                              const double *s, double u_cmd, double *out);
 
+/**
+ * The constants of the ECU's nominal third-order model (plant_sim/third_order.py,
+ * ThirdOrderModel: the nominal parameters and the four it derives in its constructor, passed
+ * as the doubles Python computed).
+ */
+typedef struct
+{
+    double Ap, Ar, Vp0, Vr0; /* m^2, m^2, m^3, m^3 */
+    double B, mL, Ps, P0;    /* N s/m, kg, Pa, Pa */
+    double g, cep;           /* m/s^2; m^3/(s Pa) */
+    double bm;               /* beta_e / m_L, Pa/(kg) */
+    double cl0;              /* 2 beta_e c_ip / (A_p + A_r) */
+    double gq;               /* bm k_q */
+    double beta0;            /* -B / m_L, 1/s */
+} bench_model_t;
+
+/**
+ * @brief  The true disturbance of the jerk channel that the observer has to estimate (the
+ *         trace's d_ext, ecu_emulator/bench/common.py true_d_ext): the plant's jerk minus what
+ *         eq. 6 of the nominal model predicts, jerk - (alpha_h v + beta_h a + gamma(u) u + d_phy),
+ *         with the terms of ThirdOrderModel.terms at (x, P_p, P_r).
+ * @param[in] m     the nominal model's constants.
+ * @param[in] x     piston position, m.
+ * @param[in] v     piston velocity, m/s.
+ * @param[in] P_p   piston-side pressure, Pa.
+ * @param[in] P_r   rod-side pressure, Pa.
+ * @param[in] acc   the plant's acceleration, m/s^2.
+ * @param[in] jerk  the plant's jerk, m/s^3.
+ * @param[in] u     the valve current acting, A (gamma's branch: u >= 0 or not).
+ * @return d_ext, m/s^3.
+ * Scaling and overflow behaviour: binary64, the operations of terms and true_d_ext in their
+ * order (a negative pressure drop is taken as 0 under its square root, NaN passes through);
+ * no overflow handling beyond IEEE 754's (inf, NaN).
+ */
+double bench_model_d_ext(const bench_model_t *m, double x, double v, double P_p, double P_r,
+                         double acc, double jerk, double u);
+
 #ifdef __cplusplus
 }
 #endif

@@ -300,10 +300,43 @@ static void check_rk4(void)
     CHECK(isinf(t) != 0);
 }
 
+/* bench_model_d_ext under the sanitizers: finite at the bench's states, gamma's branch by the
+   sign of u, d_ext linear in the jerk, and NaN and infinities passed through (the bench gives
+   those to Python: tests/test_plant_c.py compares every double with it) */
+static void check_d_ext(void)
+{
+    bench_model_t g = {5.67e-3, 1.25e-3, 1.022e-3, 2.26e-4, 1500.0, 1500.0, 1.78e7,
+                       0.0,     9.8,     1e-12,    0.0,     0.0,    0.0,    -1.0};
+    g.bm = 7e8 / 1500.0;
+    g.cl0 = 2.0 * 7e8 * 5e-12 / (5.67e-3 + 1.25e-3);
+    g.gq = g.bm * 0.0178;
+    for (int32_t i = -20; i <= 20; i++)
+    {
+        double x = 0.005 * (double)i; /* the whole stroke, +-0.1 m */
+        double d0 = bench_model_d_ext(&g, x, 0.1, 9e6, 4e6, 1.0, 0.0, 0.0);
+        double dj = bench_model_d_ext(&g, x, 0.1, 9e6, 4e6, 1.0, 1.0, 0.0);
+        CHECK(isfinite(d0) != 0 && dj - d0 > 0.0);
+        /* beyond the supply and below the tank: the square roots see 0, never a negative drop */
+        CHECK(isfinite(bench_model_d_ext(&g, x, 0.1, 2e7, -1e5, 1.0, 0.0, 0.5)) != 0);
+        CHECK(isfinite(bench_model_d_ext(&g, x, 0.1, -1e5, 2e7, 1.0, 0.0, -0.5)) != 0);
+        /* u >= 0 takes P_s - P_p and P_r - P_0, u < 0 P_p - P_0 and P_s - P_r: at P_p = P_r = P_s
+           the two gammas differ (A_p / V_p is not A_r / V_r), and so does what +-u adds */
+        double dz = bench_model_d_ext(&g, x, 0.0, 1.78e7, 1.78e7, 0.0, 0.0, 0.0);
+        double up = bench_model_d_ext(&g, x, 0.0, 1.78e7, 1.78e7, 0.0, 0.0, 1e-3);
+        double un = bench_model_d_ext(&g, x, 0.0, 1.78e7, 1.78e7, 0.0, 0.0, -1e-3);
+        CHECK(up < dz && un > dz && fabs(up - dz) != fabs(un - dz));
+    }
+    CHECK(isnan(bench_model_d_ext(&g, NAN, 0.1, 9e6, 4e6, 1.0, 0.0, 0.0)) != 0);
+    CHECK(isnan(bench_model_d_ext(&g, 0.0, 0.1, NAN, 4e6, 1.0, 0.0, 1.0)) != 0);
+    CHECK(isinf(bench_model_d_ext(&g, 0.0, 0.1, 9e6, 4e6, 1.0, INFINITY, 0.0)) != 0);
+    CHECK(isnan(bench_model_d_ext(&g, 0.0, INFINITY, 9e6, 4e6, -INFINITY, 0.0, 0.0)) != 0);
+}
+
 int main(void)
 {
     check_kinds();
     check_sums();
     check_rk4();
+    check_d_ext();
     return check_summary("host_bench_plant");
 }
