@@ -17,11 +17,14 @@ an older commit of the bench, all in one run.
    bench uses (median of repetitions). ``medium_scheduler`` is the medium and the scheduler of
    their own: ``medium_only_run``, the bench's frames at the bench's instants through
    ``CanMedium`` and ``Scheduler`` with nodes that do nothing else (``us_medium_only``, timed in
-   every round beside the floor), less the floor and the frame length. ``rest`` is the remainder
-   of the measured period: the nodes' own Python (the plant and ECU nodes, the trace rows, the
-   calls into C). Parts measured alone run on warm caches: in the loop they cost more, which
-   lands in ``rest``; ``us_pythoncan_in_loop`` is python-can's time measured inside one
-   instrumented run, for comparison with the floor.
+   every round beside the floor), less the floor and the frame length. ``trace`` is the row of
+   each sample (the plant's right-hand side, which the bus-free loop takes from the integration's
+   first stage instead, the true d_ext, the ECU's columns); ``sensors`` (noise and quantization
+   of a sample) and ``reference`` (the trajectory at a sample) cost the bus-free loop the same.
+   ``rest`` is the remainder of the measured period: the nodes' own Python (the plant and ECU
+   nodes' logic, their records, the calls into C). Parts measured alone run on warm caches: in
+   the loop they cost more, which lands in ``rest``; ``us_pythoncan_in_loop`` is python-can's
+   time measured inside one instrumented run, for comparison with the floor.
 
 4. With ``--callgrind`` (valgrind needed; a few minutes): instructions per period of each loop of
    both trees, of the medium alone and of the floor, counted by callgrind; these do not depend on
@@ -323,15 +326,18 @@ def parts_us(frames_per_period: float, actuation_us: float) -> dict[str, float]:
     """Each part of one SIL period over the bus, timed alone (this tree)."""
     from ecu_emulator.bench import host_c
     from ecu_emulator.bench.common import initial_state, reference
-    from ecu_emulator.bench.plant_c import make_plant
+    from ecu_emulator.bench.plant_c import make_plant, make_true_d_ext
     from ecu_emulator.bench.plant_codec import CPlantCodec
+    from ecu_emulator.bench.trace_rows import new_row, set_ecu
     from ecu_emulator.canbus import codec
     from ecu_emulator.config import DEFAULT
     from ecu_emulator.ecu.interface import TaskInput
     from ecu_emulator.ecu.sil.can_layer import CCanLayer
     from ecu_emulator.ecu.sil.task import SilEcu
     from ecu_emulator.scenario import BUILTIN
-    from plant_sim.sensors import Measurement
+    from plant_sim.params import PlantParams
+    from plant_sim.sensors import Measurement, Sensors
+    from plant_sim.third_order import ThirdOrderModel
 
     fw = host_c.load()
     if fw is None:
@@ -379,6 +385,25 @@ def parts_us(frames_per_period: float, actuation_us: float) -> dict[str, float]:
         k = step[0] = step[0] + 1
         algo.task(TaskInput(k, ref, k * 1000 + 470, meas, None))
 
+    out = algo.task(TaskInput(1, ref, 1470, meas, None))
+    d_ext_of = make_true_d_ext(fw, plant, ThirdOrderModel(PlantParams()))
+    rows: list[list[float]] = []
+
+    def trace() -> None:
+        # what run_over_bus records of a sample (on_sample) and of the ECU's output for it
+        # (on_output): the plant's right-hand side, the true d_ext, the row, the ECU's columns
+        s = plant.s
+        rate = plant.rhs(0.1, s, 3e-3)
+        acc, d_ext = d_ext_of(0.1, s, 3e-3, rate)
+        row = new_row(0.1, s, acc, ref.x, 3e-3, d_ext)
+        rows.append(row)
+        set_ecu(row, out)
+        if len(rows) > 4096:
+            rows.clear()
+
+    sens = Sensors(sc.sensors, seed=sc.seed)
+    plant.set_state(s0)
+
     return {
         "plant_integration": median_us(integrate, 500),
         "plant_codec": median_us(plant_codec, 3000),
@@ -387,6 +412,10 @@ def parts_us(frames_per_period: float, actuation_us: float) -> dict[str, float]:
         "pythoncan_send_recv": math.nan,  # the floor, measured in every round (main)
         "frame_length": frames_per_period * median_us(lambda: bits(0x110, sensors[3]), 5000),
         "ecu_step": median_us(ecu_step, 2000),
+        # (the three below run in the bus-free loop too)
+        "trace": median_us(trace, 2000),
+        "sensors": median_us(lambda: sens.sample(s0[0], s0[2], s0[3]), 3000),
+        "reference": median_us(lambda: reference(sc, 0.1), 5000),
     }
 
 
