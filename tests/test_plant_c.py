@@ -9,8 +9,10 @@ The disturbance profiles in C (``bench_profile_value``) give Profile.value's dou
 times, at and around step edges and noise hold boundaries, at negative times, beyond the noise's
 samples, at infinities and NaN, for each kind and for random Sum trees, and refuse where Python
 raises; CPlant with random trees evaluated in C equals Plant; a profile of another type (a
-subclass included) is evaluated in Python and equals Plant too. The C itself runs under the
-sanitizers (firmware/tests/host_bench_plant.c)."""
+subclass included) is evaluated in Python and equals Plant too. The trace's true d_ext with the
+nominal model's terms in C (``make_true_d_ext``) gives common.true_d_ext's doubles, for the
+bench's model and random ones. The C itself runs under the sanitizers
+(firmware/tests/host_bench_plant.c)."""
 
 from __future__ import annotations
 
