@@ -59,6 +59,12 @@ class ThirdOrderModel:
         self._gq = self._bm * p.k_q
         self._beta0 = -p.B / p.m_L  # beta_h without the leakage term
 
+    def derived_constants(self) -> tuple[float, float, float, float]:
+        """The doubles ``terms`` uses beside ``p``'s own, as this constructor computed them:
+        (beta_e / m_L, 2 beta_e c_ip / (A_p + A_r), that first one times k_q, -B / m_L); a twin of
+        ``terms`` elsewhere takes these to compute the same doubles."""
+        return self._bm, self._cl0, self._gq, self._beta0
+
     def cl(self, x: float) -> float:
         p = self.p
         return self._cl0 * (p.A_p / p.V_p(x) + p.A_r / p.V_r(x))

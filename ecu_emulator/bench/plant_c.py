@@ -231,7 +231,7 @@ def make_true_d_ext(fw: Firmware | None, plant: Plant, model: ThirdOrderModel) -
     m: Any = fw.ffi.new("bench_model_t *")
     m.Ap, m.Ar, m.Vp0, m.Vr0 = mp.A_p, mp.A_r, mp.V_p0, mp.V_r0
     m.B, m.mL, m.Ps, m.P0, m.g, m.cep = mp.B, mp.m_L, mp.P_s, mp.P_0, mp.g, mp.c_ep
-    m.bm, m.cl0, m.gq, m.beta0 = model._bm, model._cl0, model._gq, model._beta0
+    m.bm, m.cl0, m.gq, m.beta0 = model.derived_constants()
     f = fw.lib.bench_model_d_ext
     jerk_from_rate = plant.jerk_from_rate
     lag = plant.p.tau_sv > 0.0

@@ -35,7 +35,7 @@ def set_ecu(row: list[float], out: EcuOutput) -> None:
 def to_trace(rows: Sequence[Sequence[float]]) -> Trace:
     """The rows as a ``Trace``, each a row of ``Trace.COLUMNS``. ``np.fromiter`` over the rows'
     values in turn converts them as ``np.asarray`` would (the same doubles), without its search
-    for the nesting's shape: a third less per row."""
+    for the nesting's shape: about a quarter less per row."""
     n = len(Trace.COLUMNS)
     if any(len(r) != n for r in rows):
         raise ValueError(f"every trace row has {n} columns")
