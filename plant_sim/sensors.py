@@ -50,6 +50,8 @@ class Sensors:
         self._rng = np.random.default_rng(seed + 7919)
         self._noise: list[float] = []  # drawn, not yet used from _next on
         self._next = 0
+        ideal = SensorSpec()
+        self._ideal = suite.position == ideal and suite.pressure == ideal  # each value as it is
 
     @staticmethod
     def _quantize(v: float, q: float) -> float:
@@ -69,6 +71,8 @@ class Sensors:
         return self._quantize(v, spec.resolution)
 
     def sample(self, x_L: float, P_p: float, P_r: float) -> Measurement:
+        if self._ideal:  # no noise, no quantization: what _channel returns, without its calls
+            return Measurement(x_L, P_p, P_r)
         s = self.suite
         return Measurement(
             self._channel(x_L, s.position),

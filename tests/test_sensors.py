@@ -49,6 +49,18 @@ def test_block_noise_is_one_draw_per_channel(suite: SensorSuite) -> None:
     assert _bits(got) == _bits(_one_draw_each(suite, 42, states))
 
 
+def test_ideal_sensors_give_each_value_as_it_is() -> None:
+    """No noise and no quantization: the very doubles, -0.0, NaN and infinities included, and no
+    draw from the generator."""
+    sensors = Sensors(SensorSuite(), seed=3)
+    for v in (0.0123, -0.0, float("nan"), float("inf"), 5e-324):
+        m = sensors.sample(v, -v, 2.0 * v)
+        assert _bits([m]) == struct.pack("<3d", v, -v, 2.0 * v)
+    assert sensors._next == 0 and sensors._noise == []
+    ref = np.random.default_rng(3 + 7919).standard_normal()
+    assert sensors._rng.standard_normal() == ref  # the generator was not touched
+
+
 def test_quantization_rounds_to_the_resolution() -> None:
     m = Sensors(SensorSuite(SensorSpec(0.5, 0.0), SensorSpec(400.0, 0.0))).sample(1.26, 1001.0, 1199.0)
     assert (m.x_L, m.P_p, m.P_r) == (1.5, 1200.0, 1200.0)
