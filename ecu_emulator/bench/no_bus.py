@@ -60,6 +60,7 @@ def run_closed_loop(
     diverged: str | None = None
     wall0 = time.perf_counter()
     sub = sc.plant_substeps
+    quantize = sc.quantize_command if sc.command_resolution > 0.0 else None  # None: as sent
     for k in range(n):
         t = k * T
         s = plant.s
@@ -68,7 +69,7 @@ def run_closed_loop(
         echo = Echo(k - 1, T_us) if k > 0 else None
         out = ecu.task(TaskInput(k, ref, k * T_us, meas, echo))
         try:
-            plant.advance(sc.quantize_command(out.u), T, sub)
+            plant.advance(out.u if quantize is None else quantize(out.u), T, sub)
         except PlantLimitError as exc:
             diverged = str(exc)
         # true state and true jerk-channel residual d_ext of eq. 6 (from the first RK4 stage)
