@@ -412,7 +412,7 @@ def parts_us(frames_per_period: float, actuation_us: float) -> dict[str, float]:
         "pythoncan_send_recv": math.nan,  # the floor, measured in every round (main)
         "frame_length": frames_per_period * median_us(lambda: bits(0x110, sensors[3]), 5000),
         "ecu_step": median_us(ecu_step, 2000),
-        # (the three below run in the bus-free loop too)
+        # (the bus-free loop pays sensors and reference too, and the trace but its right-hand side)
         "trace": median_us(trace, 2000),
         "sensors": median_us(lambda: sens.sample(s0[0], s0[2], s0[3]), 3000),
         "reference": median_us(lambda: reference(sc, 0.1), 5000),

@@ -54,6 +54,7 @@ from __future__ import annotations
 
 import math
 import tomllib
+from collections.abc import Callable
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
@@ -147,6 +148,11 @@ class Scenario:
         """The valve current the driver applies for the commanded ``u``."""
         q = self.command_resolution
         return round(u / q) * q if q > 0.0 else u
+
+    def command_quantizer(self) -> Callable[[float], float] | None:
+        """``quantize_command``, or None where it gives every ``u`` back as it is (no resolution):
+        a loop then applies the command as sent, without a call per command."""
+        return self.quantize_command if self.command_resolution > 0.0 else None
 
     def build_disturbances(self) -> Disturbances:
         chans: dict[str, list[Profile]] = {"jerk": [], "force": []}

@@ -60,7 +60,7 @@ def run_closed_loop(
     diverged: str | None = None
     wall0 = time.perf_counter()
     sub = sc.plant_substeps
-    quantize = sc.quantize_command if sc.command_resolution > 0.0 else None  # None: as sent
+    quantize = sc.command_quantizer()  # None: as sent
     for k in range(n):
         t = k * T
         s = plant.s

@@ -175,7 +175,7 @@ def run_over_bus(
         max_step_s=ps.ecu.T / sc.plant_substeps,
         on_sample=on_sample,
         hold_us=o.plant_hold_us,
-        quantize_command=sc.quantize_command if sc.command_resolution > 0.0 else None,  # None: as sent
+        quantize_command=sc.command_quantizer(),
         plant_codec=CPlantCodec(fw) if fw is not None else None,
     )
     algo = make_ecu(backend, ps, observer, controller)

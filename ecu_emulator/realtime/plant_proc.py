@@ -116,7 +116,7 @@ def run_plant(
             period_us=T_us,
             max_step_s=ps.ecu.T / sc.plant_substeps,
             on_sample=on_sample,
-            quantize_command=sc.quantize_command,
+            quantize_command=sc.command_quantizer(),
             plant_codec=CPlantCodec(fw) if fw is not None else None,
         )
         n = round(sc.duration / ps.ecu.T)
