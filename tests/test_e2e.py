@@ -316,3 +316,30 @@ def test_python_receiver_equals_c_on_random_traffic(c_e2e: CE2E, max_delta: int)
     impossible = {1: E2EStatus.OK_SOME_LOST, 15: E2EStatus.WRONG_SEQUENCE}.get(max_delta)
     expected = {s for s in E2EStatus if s != impossible}
     assert {s for s, n in counts.items() if n > 0} == expected
+
+
+@settings(max_examples=150, deadline=None)
+@given(
+    counters=st.lists(st.one_of(st.integers(0, 15), st.just(True), st.just(False)), min_size=1, max_size=60),
+    name=st.sampled_from([codec.VALVE_COMMAND, codec.PLANT_SENSORS]),
+)
+def test_sequence_status_equals_check_counter(counters: list[int], name: str) -> None:
+    """sequence_status's delta-1 path gives what check_counter gives, state included: the same
+    status, frames lost and receiver fields after every frame, on counter sequences with repeats,
+    jumps, wraps and bools (which check_counter refuses, so the fast path must not take them)."""
+    fast, ref = E2EReceiver(name), E2EReceiver(name)
+    for c in counters:
+        try:
+            e2e = ref.check_counter(c)
+        except codec.CodecError:
+            with pytest.raises(codec.CodecError):
+                codec.sequence_status(name, c, fast)
+            continue
+        status, lost, _ = codec.sequence_status(name, c, fast)
+        assert status is codec._RX_OF_E2E[e2e]
+        assert lost == ref.lost_data
+        assert (fast.last_valid_counter, fast.lost_data, fast.status) == (
+            ref.last_valid_counter,
+            ref.lost_data,
+            ref.status,
+        )

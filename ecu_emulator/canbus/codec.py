@@ -426,6 +426,11 @@ def sequence_status(name: str, counter: int, receiver: E2EReceiver | None) -> tu
     if receiver is None:
         return RxStatus.CRC_OK, 0, ""
     last = receiver.last_valid_counter
+    if last is not None and type(counter) is int and counter == (last + 1) % COUNTER_MODULO:
+        # the usual case, delta 1, as check_counter takes it (an int in range), without its
+        # two calls
+        receiver.last_valid_counter, receiver.lost_data, receiver.status = counter, 0, E2EStatus.OK
+        return RxStatus.OK, 0, ""
     e2e = receiver.check_counter(counter)
     lost = receiver.lost_data
     if e2e is E2EStatus.OK:  # the usual case, without hashing an enum
