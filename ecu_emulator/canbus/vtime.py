@@ -42,6 +42,7 @@ class Scheduler:
         self._seq = itertools.count()
         self.now_us = 0
         self._after: tuple[int, Action] | None = None  # after_instant: (instant, action)
+        self.limit_us = -1  # run_until's end while it runs (events up to it may run), else -1
 
     def at(self, t_us: int, action: Action, prio: int = PRIO_TASK) -> None:
         if t_us < self.now_us:
@@ -71,6 +72,14 @@ class Scheduler:
         self._after = (self.now_us, action)
 
     def run_until(self, t_end_us: int) -> None:
+        self.limit_us = t_end_us
+        try:
+            self._run(t_end_us)
+        finally:
+            self.limit_us = -1
+        self.now_us = t_end_us
+
+    def _run(self, t_end_us: int) -> None:
         h = self._heap
         pop = heapq.heappop
         while True:
@@ -86,7 +95,19 @@ class Scheduler:
             t, _, _, action = pop(h)
             self.now_us = t
             action(t)
-        self.now_us = t_end_us
+
+    def next_is(self, t_us: int, prio: int) -> bool:
+        """An event queued now at (``t_us``, ``prio``) would be the next to run, within the
+        current ``run_until``: nothing pending after the instant, nothing queued before it (nor
+        at it with a priority as low or lower), and ``t_us`` not beyond the run's end. Its
+        caller may then run it at once, setting ``now_us`` to ``t_us``: the order of every
+        event is the same."""
+        h = self._heap
+        return (
+            t_us <= self.limit_us
+            and self._after is None
+            and (not h or h[0][0] > t_us or (h[0][0] == t_us and h[0][1] > prio))
+        )
 
     def nothing_due(self, t_us: int, prio: int) -> bool:
         """No event is queued for ``t_us`` with priority ``prio`` or lower (an event scheduled now at
@@ -274,7 +295,13 @@ class CanMedium:
         bits = frame_bits_worst_case(len(data)) if timing == "worst" else self._frame_bits(fid, data)
         st.busy_us += bits * 1e6 / self.bitrate
         self._wire = (fid, data, sender, t_us)
-        self.sched.at(t_us if timing == "ideal" else t_us + bits * 1_000_000 // self.bitrate, self._finish_cb, PRIO_BUS)
+        end = t_us if timing == "ideal" else t_us + bits * 1_000_000 // self.bitrate
+        sched = self.sched
+        if sched.next_is(end, PRIO_BUS):  # the end of frame would be the next event: it runs here
+            sched.now_us = end
+            self._finish(end)
+        else:
+            sched.at(end, self._finish_cb, PRIO_BUS)
 
     def _finish(self, t_us: int) -> None:
         """End of the frame on the wire: through python-can to every other port, then to the
