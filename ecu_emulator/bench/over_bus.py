@@ -34,7 +34,7 @@ from ecu_emulator.bench.foreign_node import ForeignNode
 from ecu_emulator.bench.plant_c import make_plant, make_true_d_ext
 from ecu_emulator.bench.plant_codec import CPlantCodec
 from ecu_emulator.bench.plant_node import HOLD_US, PlantNode
-from ecu_emulator.bench.trace_rows import new_row, set_ecu, to_trace
+from ecu_emulator.bench.trace_rows import ACC, D_EXT, new_row, set_ecu, to_trace
 from ecu_emulator.canbus import codec
 from ecu_emulator.canbus.buslog import log_path, open_writer
 from ecu_emulator.canbus.faults import FaultConfigError, FaultModel, FaultPipeline, parse_fault_kwargs
@@ -144,14 +144,28 @@ def run_over_bus(
             ref_memo[0] = (t, r)
         return r
 
+    # The plant's rate at a sample (the trace's acceleration and d_ext) is the first stage of the
+    # next advance from it when that advance integrates the same command (``PlantNode.sample_rate``:
+    # the same doubles as ``plant.rhs`` there, one C call less per period); a row waits for it
+    # until the next sample or the end of the run, else it is computed at the sample's t, s and u.
+    unsettled: list[tuple[list[float], int, float, list[float], float]] = []
+
+    def settle() -> None:
+        row, t_us, t, s, u = unsettled.pop()
+        sr = pnode.sample_rate
+        rate = sr[2] if sr is not None and sr[0] == t_us and sr[1] is u else plant.rhs(t, s, u)
+        row[ACC], row[D_EXT] = d_ext_of(t, s, u, rate)
+
     def on_sample(t_us: int, m: Measurement, u: float) -> None:
+        if unsettled:
+            settle()
         t = t_us * 1e-6
         s = plant.s
-        rate = plant.rhs(t, s, u)
-        acc, d_ext = d_ext_of(t, s, u, rate)
         r = ref_at(t)
         row_of_sample[t_us] = len(rows)
-        rows.append(new_row(t, s, acc, r.x, u, d_ext))
+        row = new_row(t, s, math.nan, r.x, u, math.nan)
+        rows.append(row)
+        unsettled.append((row, t_us, t, s, u))
         if progress is not None and len(rows) % 200 == 0:
             progress(len(rows) / n)
 
@@ -235,6 +249,8 @@ def run_over_bus(
         medium.shutdown()
         if writer is not None:
             writer.stop()
+    if unsettled:
+        settle()
     tr = to_trace(rows)
     m = compute(tr, ps.ecu.T, sc.step_window(), sc.force_step_window())
     sim = len(tr.t) * ps.ecu.T

@@ -89,6 +89,10 @@ class PlantNode:
         self._failsafe_from: int | None = None
         self.actuation_delays_us: list[int] = []  # per applied command: arrival - its slot's sample
         self._sample_us: dict[int, int] = {}  # alive counter -> sampling instant of the last 16 samples
+        # the plant's rate at the last sample, from the first stage of the advance that starts there:
+        # (sampling instant, the command it integrated, the rate); None before the first
+        self.sample_rate: tuple[int, float, tuple[float, ...]] | None = None
+        self._sampled_us = -1  # the last sampling instant
         medium.attach(NAME, self.on_frame)
         sched.at(phase_us, self._sample)
 
@@ -99,12 +103,16 @@ class PlantNode:
         n = math.ceil(dt / self.max_step_s - 1e-9)
         if n < 1:
             n = 1
+        start = self.t_us
         self.plant.advance(self.u, dt, n)
+        if start == self._sampled_us:  # the first advance from a sample: its first stage is the rate there
+            self.sample_rate = (start, self.u, self.plant.start_rate)
         self.plant.t = t_us * 1e-6
         self.t_us = t_us
 
     def _sample(self, t_us: int) -> None:
         self.advance_to(t_us)
+        self._sampled_us = t_us
         s = self.plant.s
         m = self.sensors.sample(s[0], s[2], s[3])
         age = None if self.cmd_since_us is None else t_us - self.cmd_since_us

@@ -16,6 +16,7 @@ from ecu_emulator.report.metrics import Trace
 _COL = {c: i for i, c in enumerate(Trace.COLUMNS)}
 _K, _Z1, _W, _WD, _PL, _CL = _COL["k"], _COL["z1"], _COL["w"], _COL["w_d"], _COL["P_L"], _COL["clamped"]
 _MODE = _COL["mode"]
+ACC, D_EXT = _COL["a"], _COL["d_ext"]  # the columns a bench may fill in after new_row
 
 
 def new_row(t: float, s: Sequence[float], acc: float, xd: float, u: float, d_ext: float) -> list[float]:
