@@ -284,10 +284,10 @@ def medium_only_run(periods: int, status_every: int = 10) -> float:
     floor and the frame length, it is what the medium and the scheduler cost of their own."""
     from ecu_emulator.bench import host_c
     from ecu_emulator.canbus import codec
-    from ecu_emulator.canbus.vtime import CanMedium, Scheduler
+    from ecu_emulator.canbus.vtime import CanMedium, new_scheduler
 
     fw = host_c.load()
-    sched = Scheduler()
+    sched = new_scheduler()
     medium = CanMedium(
         sched, "virtual", "bench-medium-only", frame_bits=host_c.c_frame_bits(fw) if fw else codec.frame_bits
     )

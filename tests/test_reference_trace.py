@@ -19,6 +19,7 @@ from conftest import host_firmware
 
 from ecu_emulator.bench import host_c
 from ecu_emulator.bench.over_bus import BusOptions, run_over_bus
+from ecu_emulator.canbus import vtime
 from ecu_emulator.config import DEFAULT
 from ecu_emulator.report.metrics import Trace
 from ecu_emulator.scenario import BUILTIN
@@ -81,6 +82,18 @@ def test_the_abi_binding_gives_the_same_run(tmp_path: Path, monkeypatch: pytest.
     (``ASEHA_CFFI=abi``, what a machine without Python's C headers gets): the same bus log and trace."""
     monkeypatch.setenv("ASEHA_CFFI", "abi")
     assert host_firmware().mode == "abi"
+    sc = dataclasses.replace(BUILTIN["step"], duration=DURATION_S)
+    r = run_over_bus(sc, DEFAULT, backend="sil", opts=BusOptions(log_dir=tmp_path))
+    log_hash = hashlib.sha256((tmp_path / "bus.log").read_bytes()).hexdigest()
+    assert (log_hash, trace_digest(r.trace)) == REFERENCE["sil"]
+
+
+def test_the_python_scheduler_gives_the_same_run(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The bench's events ordered by the Python reference scheduler (``ASEHA_SCHED=py``, what a
+    machine that cannot build ``canbus/csched.c`` gets) instead of the C one: the same bus log
+    and trace."""
+    monkeypatch.setenv("ASEHA_SCHED", "py")
+    assert type(vtime.new_scheduler()) is vtime.Scheduler
     sc = dataclasses.replace(BUILTIN["step"], duration=DURATION_S)
     r = run_over_bus(sc, DEFAULT, backend="sil", opts=BusOptions(log_dir=tmp_path))
     log_hash = hashlib.sha256((tmp_path / "bus.log").read_bytes()).hexdigest()

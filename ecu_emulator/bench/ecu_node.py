@@ -31,7 +31,7 @@ import can
 
 from ecu_emulator.canbus import codec
 from ecu_emulator.canbus.medium import Medium
-from ecu_emulator.canbus.vtime import PRIO_TASK, Scheduler
+from ecu_emulator.canbus.vtime import PRIO_TASK, EventScheduler
 from ecu_emulator.ecu.factory import make_can_layer
 from ecu_emulator.ecu.interface import (
     CanLayer,
@@ -69,7 +69,7 @@ class TaskCounters:
 class EcuNode:
     def __init__(
         self,
-        sched: Scheduler,
+        sched: EventScheduler,
         medium: Medium,
         algo: EcuAlgorithm,
         reference: Callable[[float], Reference],

@@ -31,7 +31,7 @@ import can
 from ecu_emulator.canbus import codec
 from ecu_emulator.canbus.faults import Babble, FaultModel, FaultPipeline, ForeignTraffic
 from ecu_emulator.canbus.medium import Medium
-from ecu_emulator.canbus.vtime import Scheduler
+from ecu_emulator.canbus.vtime import EventScheduler
 
 NAME = "FOREIGN"
 BENCH_IDS = frozenset(m.frame_id for m in codec.DB.messages)
@@ -52,7 +52,7 @@ class ForeignCounters:
 class ForeignNode:
     def __init__(
         self,
-        sched: Scheduler,
+        sched: EventScheduler,
         medium: Medium,
         models: Sequence[FaultModel],
         seed: int = 0,

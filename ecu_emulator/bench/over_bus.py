@@ -38,7 +38,7 @@ from ecu_emulator.bench.trace_rows import ACC, D_EXT, new_row, set_ecu, to_trace
 from ecu_emulator.canbus import codec
 from ecu_emulator.canbus.buslog import log_path, open_writer
 from ecu_emulator.canbus.faults import FaultConfigError, FaultModel, FaultPipeline, parse_fault_kwargs
-from ecu_emulator.canbus.vtime import CanMedium, Scheduler
+from ecu_emulator.canbus.vtime import CanMedium, new_scheduler
 from ecu_emulator.config import ParamSet
 from ecu_emulator.ecu.factory import make_can_layer, make_ecu
 from ecu_emulator.ecu.interface import EcuOutput, Reference
@@ -113,7 +113,7 @@ def run_over_bus(
     plant_stages, plant_sources = split_sources(_bus_models(dict(o.plant_rx_faults), "plant-side faults"))
     T_us = round(ps.ecu.T * 1e6)
     n = round(sc.duration / ps.ecu.T)
-    sched = Scheduler()
+    sched = new_scheduler()
     fw = host_c.load()  # the C helpers: the same frames and times, faster (None: the Python references)
     medium = CanMedium(
         sched,

@@ -26,7 +26,7 @@ import can
 from ecu_emulator.bench.plant_codec import PlantCodec, PyPlantCodec
 from ecu_emulator.canbus import codec
 from ecu_emulator.canbus.medium import Medium
-from ecu_emulator.canbus.vtime import PRIO_TASK, Scheduler
+from ecu_emulator.canbus.vtime import PRIO_TASK, EventScheduler
 from plant_sim.plant import Plant
 from plant_sim.sensors import Measurement, Sensors
 
@@ -55,7 +55,7 @@ class PlantCounters:
 class PlantNode:
     def __init__(
         self,
-        sched: Scheduler,
+        sched: EventScheduler,
         medium: Medium,
         plant: Plant,
         sensors: Sensors,

@@ -14,7 +14,7 @@ from ecu_emulator.bench.ecu_node import EcuNode
 from ecu_emulator.canbus import codec
 from ecu_emulator.canbus.buslog import read_log
 from ecu_emulator.canbus.medium import FrameHandler
-from ecu_emulator.canbus.vtime import PRIO_DELIVER, Scheduler, frame_duration_us
+from ecu_emulator.canbus.vtime import PRIO_DELIVER, EventScheduler, frame_duration_us, new_scheduler
 from ecu_emulator.config import ParamSet
 from ecu_emulator.ecu.factory import make_can_layer, make_ecu
 from ecu_emulator.options import TIMINGS, choice
@@ -35,7 +35,7 @@ class _CaptureMedium:
     def __init__(self, bitrate: int) -> None:
         self.bitrate = bitrate
         self.sent: list[tuple[int, int, bytes]] = []
-        self.sched: Scheduler | None = None
+        self.sched: EventScheduler | None = None
 
     def attach(self, node: str, on_frame: FrameHandler) -> None:
         pass
@@ -74,7 +74,7 @@ def replay(
     msgs = read_log(log)
     t0 = msgs[0].timestamp
     base = 0.0 if abs(t0) < 1e3 else t0  # ASC/BLF readers may add an absolute start time
-    sched = Scheduler()
+    sched = new_scheduler()
     medium = _CaptureMedium(bitrate)
     medium.sched = sched
     algo = make_ecu(backend, ps, observer, controller)

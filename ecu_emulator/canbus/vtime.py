@@ -18,6 +18,7 @@ import heapq
 import itertools
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Protocol
 
 import can
 
@@ -36,7 +37,33 @@ PRIO_TASK = 2
 PRIO_ARB = 3
 
 
+class EventScheduler(Protocol):
+    """What the medium and the nodes use of a scheduler: ``Scheduler`` (the Python reference) and
+    its C twin (``csched``, ``new_scheduler``) both are one."""
+
+    now_us: int
+
+    @property
+    def limit_us(self) -> int: ...
+
+    def at(self, t_us: int, action: Action, prio: int = PRIO_TASK) -> None: ...
+
+    def reserve(self) -> int: ...
+
+    def at_reserved(self, t_us: int, action: Action, prio: int, key: int) -> None: ...
+
+    def after_instant(self, action: Action) -> None: ...
+
+    def run_until(self, t_end_us: int) -> None: ...
+
+    def next_is(self, t_us: int, prio: int) -> bool: ...
+
+    def nothing_due(self, t_us: int, prio: int) -> bool: ...
+
+
 class Scheduler:
+    """The reference scheduler (module doc); ``new_scheduler`` gives the C one where it builds."""
+
     def __init__(self) -> None:
         self._heap: list[tuple[int, int, int, Action]] = []
         self._seq = itertools.count()
@@ -114,6 +141,24 @@ class Scheduler:
         (``t_us``, ``prio``) would be the next to run)."""
         h = self._heap
         return not h or h[0][0] > t_us or h[0][1] > prio
+
+
+def new_scheduler() -> EventScheduler:
+    """The scheduler of a virtual-time run: the C one (``csched``) unless ``ASEHA_SCHED`` is
+    ``py`` or (with ``auto``, the default) it cannot be built here; ``c`` insists on it
+    (``csched.SchedulerBuildError``, one line, where it cannot be built)."""
+    from ecu_emulator.canbus import csched
+
+    mode = csched.scheduler_mode()
+    if mode == "py":
+        return Scheduler()
+    try:
+        sched: EventScheduler = csched.scheduler_type()()
+    except csched.SchedulerBuildError:
+        if mode == "c":
+            raise
+        return Scheduler()
+    return sched
 
 
 @dataclass
@@ -202,7 +247,7 @@ class CanMedium:
 
     def __init__(
         self,
-        sched: Scheduler,
+        sched: EventScheduler,
         interface: str = "virtual",
         channel: str = "aseha",
         bitrate: int = 500_000,
@@ -329,8 +374,7 @@ class CanMedium:
             node, port, handler, plain = pair
             got = port.recv(timeout=self.recv_timeout_s)
             if got is not None and got.arbitration_id == fid and got.data == data:
-                h = self.sched._heap  # as nothing_due(t_us, PRIO_DELIVER), inline
-                if plain and (not h or h[0][0] > t_us or h[0][1] > PRIO_DELIVER):
+                if plain and self.sched.nothing_due(t_us, PRIO_DELIVER):
                     handler(t_us, got, sof_us)  # as in _dispatch, with nothing to look up
                 else:
                     self._dispatch([(node, got, sof_us)], t_us)
