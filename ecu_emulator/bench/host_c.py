@@ -26,6 +26,12 @@ def load() -> Firmware | None:
         return None
 
 
+def c_frame_bits_address(fw: Firmware) -> int:
+    """The address of ``bench_frame_bits`` in the loaded library, for the C medium core
+    (``canbus/csched.c``), which calls it directly; ``fw`` keeps the library loaded."""
+    return int(fw.ffi.cast("uintptr_t", fw.ffi.addressof(fw.lib, "bench_frame_bits")))
+
+
 def c_frame_bits(fw: Firmware) -> FrameBits:
     """``codec.frame_bits`` in C (which also raises for an id or a length it refuses)."""
     bits = fw.lib.bench_frame_bits

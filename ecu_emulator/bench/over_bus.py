@@ -123,6 +123,7 @@ def run_over_bus(
         o.timing,
         recv_timeout_s=0.0 if o.interface == "virtual" else 1.0,
         frame_bits=host_c.c_frame_bits(fw) if fw is not None else codec.frame_bits,
+        frame_bits_address=host_c.c_frame_bits_address(fw) if fw is not None else 0,
     )
     plant = make_plant(fw, sc.plant, sc.build_disturbances())
     s0 = initial_state(sc)

@@ -1,5 +1,7 @@
 """The bench's event scheduler in C (``csched.c``): ``vtime.Scheduler``'s methods and order of
-events, as a Python extension type, for the bench's virtual time (``vtime.new_scheduler``).
+events, as a Python extension type, for the bench's virtual time (``vtime.new_scheduler``); and
+on it the hot part of ``vtime.CanMedium`` (``MediumCore``: transmit, arbitration, the end of a
+frame with one receiving port), which the medium takes whenever its scheduler is the C one.
 
 It only makes the bench faster: the events run in the same order as with the Python reference
 (tests/test_csched.py drives both with the same random programs, and the pinned reference runs of
@@ -142,6 +144,15 @@ def load_module(path: Path) -> Any:
 
 
 _loaded: dict[Path, Any] = {}
+
+
+def medium_core_type(sched: object) -> Any:
+    """The C ``MediumCore`` type when ``sched`` is a C scheduler (whose module defines both),
+    else None (the medium stays in Python)."""
+    for mod in _loaded.values():
+        if type(sched) is mod.Scheduler:
+            return mod.MediumCore
+    return None
 
 
 def scheduler_type() -> Any:

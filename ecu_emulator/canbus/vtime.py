@@ -18,10 +18,11 @@ import heapq
 import itertools
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import Any, Protocol
 
 import can
 
+from ecu_emulator.canbus import csched
 from ecu_emulator.canbus.codec import frame_bits, frame_bits_worst_case
 from ecu_emulator.canbus.faults import FaultPipeline, copy_frame
 from ecu_emulator.canbus.medium import FrameHandler
@@ -147,8 +148,6 @@ def new_scheduler() -> EventScheduler:
     """The scheduler of a virtual-time run: the C one (``csched``) unless ``ASEHA_SCHED`` is
     ``py`` or (with ``auto``, the default) it cannot be built here; ``c`` insists on it
     (``csched.SchedulerBuildError``, one line, where it cannot be built)."""
-    from ecu_emulator.canbus import csched
-
     mode = csched.scheduler_mode()
     if mode == "py":
         return Scheduler()
@@ -192,6 +191,10 @@ def open_bus(interface: str, channel: str) -> can.BusABC:
                 "(pip install python-can-remote), then --channel 127.0.0.1:PORT"
             )
         raise BusUnavailableError(f"cannot open CAN bus {interface}:{channel}: {exc}{hint}") from exc
+
+
+def _worst_case_bits(frame_id: int, data: bytes) -> int:
+    return frame_bits_worst_case(len(data))
 
 
 def frame_bits_on_wire(timing: Timing, frame_id: int, data: bytes) -> int:
@@ -254,6 +257,7 @@ class CanMedium:
         timing: str = "exact",
         recv_timeout_s: float = 0.0,
         frame_bits: FrameBits = frame_bits,
+        frame_bits_address: int = 0,
     ) -> None:
         self.sched = sched
         self.interface = interface
@@ -265,7 +269,7 @@ class CanMedium:
         self.handlers: dict[str, FrameHandler] = {}
         self.latency_us: dict[tuple[str, int], int] = {}  # (receiver, id) -> extra delay
         self.faults: dict[str, FaultPipeline] = {}  # receiver -> what happens to the frames it gets
-        self.listeners: list[can.Listener] = []
+        self._listeners: list[can.Listener] = []
         # the frames queued in the controllers, in arbitration order (id, then queue order):
         # (arbitration_id, seq, data, sender, queued_us); a tuple, not a record: one per frame
         self._pending: list[tuple[int, int, bytes, str, int]] = []
@@ -285,7 +289,50 @@ class CanMedium:
         self._outgoing: can.Message | None = (
             WireMessage(is_extended_id=False, channel=channel) if interface in _SEND_COPIES else None
         )
-        self.stats = BusStats()
+        self._stats = BusStats()
+        self._count: Callable[[int], None] = self._count_frame
+        # on the C scheduler, the C core does transmit, arbitration and the end of frame (see
+        # csched.c): the same steps, and _end_of_frame, _dispatch and _read for the rest
+        self._core: Any = None
+        core_type = csched.medium_core_type(sched)
+        if core_type is not None:
+            bits_py: FrameBits = self._frame_bits
+            if self.timing == "worst":
+                bits_py = _worst_case_bits
+            timing_code = {"exact": 0, "worst": 1, "ideal": 2}[self.timing]
+            self._core = core_type(
+                sched,
+                self,
+                timing_code,
+                bitrate,
+                frame_bits_address,
+                bits_py,
+                self._outgoing,
+                self._listeners,
+                recv_timeout_s,
+            )
+            self.transmit = self._core.transmit  # type: ignore[method-assign]  # the nodes call the C directly
+            self._count = self._core.count
+
+    @property
+    def listeners(self) -> list[can.Listener]:
+        """python-can listeners that get every frame at its end (append to this list)."""
+        return self._listeners
+
+    @property
+    def stats(self) -> BusStats:
+        """The bus's figures so far (on the C core: read from it)."""
+        c = self._core
+        if c is None:
+            return self._stats
+        foreign = self._stats.foreign  # foreign frames are counted here (_read)
+        return BusStats(c.busy_us, c.frames, c.per_id(), c.max_wait_us, foreign)
+
+    def _count_frame(self, fid: int) -> None:
+        st = self._stats
+        st.frames += 1
+        per_id = st.per_id
+        per_id[fid] = per_id.get(fid, 0) + 1
 
     def attach(self, node: str, on_frame: FrameHandler) -> None:
         """``on_frame(t_us, msg, sof_us)``: delivery time, the frame, its start-of-frame time."""
@@ -305,6 +352,12 @@ class CanMedium:
             if len(others) == 1
             for node, port in others
         }
+        if self._core is not None:
+            for sender, port in self.ports.items():
+                pair = self._pair.get(sender)
+                self._core.set_sender(
+                    sender, port.send, None if pair is None else (pair[0], pair[1], pair[1].recv, pair[2], pair[3])
+                )
 
     def set_faults(self, receiver: str, pipeline: FaultPipeline) -> None:
         """Pass every frame ``receiver`` gets through ``pipeline`` (``canbus.faults``), in virtual
@@ -331,7 +384,7 @@ class CanMedium:
             self._busy = False
             return
         fid, _, data, sender, queued_us = heapq.heappop(self._pending)
-        st = self.stats
+        st = self._stats
         wait = t_us - queued_us
         if wait > st.max_wait_us:
             st.max_wait_us = wait
@@ -354,19 +407,27 @@ class CanMedium:
         assert self._wire is not None
         fid, data, sender, sof_us = self._wire
         self._wire = None
+        self._end_of_frame(t_us, fid, data, sender, sof_us)
+        # frames queued until now compete at this instant; otherwise the next one queued starts
+        # an arbitration at its own instant (transmit), which is the same
+        if self._pending:
+            self.sched.after_instant(self._arbitrate_cb)
+        else:
+            self._busy = False
+
+    def _end_of_frame(self, t_us: int, fid: int, data: bytes, sender: str, sof_us: int) -> None:
+        """Frame ``fid``/``data`` of ``sender`` ends at ``t_us``: sent and read back through
+        python-can, counted, shown to the listeners, handed to its receivers."""
         msg = self._outgoing
-        if msg is None or self.listeners:  # a listener may keep the message: a new one each frame
+        if msg is None or self._listeners:  # a listener may keep the message: a new one each frame
             msg = WireMessage(
                 timestamp=t_us * 1e-6, arbitration_id=fid, data=data, is_extended_id=False, channel=self.channel
             )
         else:  # python-can's send copies or serializes it: one object, refilled, is the same frame
             msg.timestamp, msg.arbitration_id, msg.data, msg.dlc = t_us * 1e-6, fid, bytearray(data), len(data)
         self.ports[sender].send(msg)
-        st = self.stats
-        st.frames += 1
-        per_id = st.per_id
-        per_id[fid] = per_id.get(fid, 0) + 1
-        for lst in self.listeners:
+        self._count(fid)
+        for lst in self._listeners:
             lst.on_message_received(msg)
         pair = self._pair.get(sender)
         if pair is not None:
@@ -385,12 +446,6 @@ class CanMedium:
             for node, port in self._others[sender]:
                 self._read(node, port, port.recv(timeout=self.recv_timeout_s), fid, data, t_us, sof_us, got_frames)
             self._dispatch(got_frames, t_us)
-        # frames queued until now compete at this instant; otherwise the next one queued starts
-        # an arbitration at its own instant (transmit), which is the same
-        if self._pending:
-            self.sched.after_instant(self._arbitrate_cb)
-        else:
-            self._busy = False
 
     def _read(
         self,
@@ -409,7 +464,7 @@ class CanMedium:
         queued before this one: each is received as what it is, at this instant, and the port is
         read until this frame comes, so a foreign frame never shifts, delays or replaces the
         bench's own (a duplicate of it sent by someone else is a foreign frame)."""
-        st = self.stats
+        st = self._stats
         while got is not None:  # None: the interface lost it, nothing to deliver
             if got.arbitration_id == fid and got.data == data:
                 into.append((node, got, sof_us))
@@ -462,3 +517,5 @@ class CanMedium:
         for port in self.ports.values():
             port.shutdown()
         self.ports.clear()
+        if self._core is not None:
+            self._core.close()  # its references to the ports, the handlers and this medium
