@@ -202,7 +202,13 @@ from test_csched import Program
 from ecu_emulator.canbus import csched
 from ecu_emulator.canbus.vtime import Scheduler
 mod = csched.load_module(Path(sys.argv[1]))
+csched._loaded[Path(sys.argv[1])] = mod  # CanMedium takes this build's MediumCore
 differ = sum(Program(mod.Scheduler(), s).run() != Program(Scheduler(), s).run() for s in range(30))
+from test_medium_core import CASES, traffic
+for k, (nodes, timing, extras) in enumerate(CASES):
+    ch = f"san-{k}"
+    got = traffic(mod.Scheduler(), k, nodes, timing, extras, ch + "c")
+    differ += got != traffic(Scheduler(), k, nodes, timing, extras, ch + "p")
 s = mod.Scheduler()
 for k in range(300):  # the heap grows past its first 64 events, then empties
     s.at(k % 17, lambda t: None, k % 4)
@@ -219,8 +225,9 @@ print("differ", differ)
 
 
 def test_c_scheduler_under_sanitizers(tmp_path: Path) -> None:
-    """The same programs, the heap's growth and an action's exception with the scheduler built
-    with AddressSanitizer and UndefinedBehaviorSanitizer (any finding aborts the run)."""
+    """The same programs, the heap's growth, an action's exception and the medium core's traffic
+    (tests/test_medium_core.py) with the module built with AddressSanitizer and
+    UndefinedBehaviorSanitizer (any finding aborts the run)."""
     c_scheduler_type()
     gcc = c_compiler("gcc")
     libs = []
