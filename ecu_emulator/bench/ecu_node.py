@@ -134,7 +134,8 @@ class EcuNode:
         sample = self.can.rx(t_us, fid, bytes(msg.data))
         if sample is None:
             return
-        k = slot_of(sample.counter, (t_us - self.grid_phase_us) // self.period_us)
+        latest = (t_us - self.grid_phase_us) // self.period_us
+        k = latest - ((latest - (sample.counter - 1)) % 16)  # slot_of(sample.counter, latest), inline
         if k <= self.k_last:
             self.tasks.late += 1
             return
@@ -180,7 +181,7 @@ class EcuNode:
             if sample.cmd_age_us is None and sample.cmd_counter == 0:
                 echo = None  # no command in effect yet (or the valve's fail-safe)
             else:
-                src = slot_of(sample.cmd_counter, k - 1)
+                src = (k - 1) - ((k - 1 - (sample.cmd_counter - 1)) % 16)  # slot_of(sample.cmd_counter, k - 1)
                 echo = Echo(src, sample.cmd_age_us) if src in self._sent else None
         elif self.started:
             k, meas, echo = self.k_last + 1, None, None

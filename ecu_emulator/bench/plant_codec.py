@@ -116,9 +116,10 @@ class CPlantCodec:
         self._out = self.ffi.new("uint8_t[8]")
         self._out_bytes = self.ffi.buffer(self._out)  # [:] is bytes, 5 times faster than bytes(cdata)
         self._u = self.ffi.new("int32_t *")
-        self._mode = self.ffi.new("uint8_t *")
-        self._sc = self.ffi.new("uint8_t *")
-        self._ctr = self.ffi.new("uint8_t *")
+        # mode, SensorCounter and the alive counter, side by side: read as one bytes object
+        self._small = self.ffi.new("uint8_t[3]")
+        self._mode, self._sc, self._ctr = self._small + 0, self._small + 1, self._small + 2
+        self._small_bytes = self.ffi.buffer(self._small)
         self._x = _Scaling(_SENSORS, "x_L")
         self._pp = _Scaling(_SENSORS, "P_p")
         self._pr = _Scaling(_SENSORS, "P_r")
@@ -151,9 +152,10 @@ class CPlantCodec:
         refusal (a frame the C does not accept: the reference's own words)."""
         if frame_id != VALVE_ID or self._decode(data, len(data), self._u, self._mode, self._sc, self._ctr) != self._ok:
             return self.rx.decode(frame_id, data)  # not a ValveCommand, or rejected: the reference's words
-        status, lost, reason = codec.sequence_status(codec.VALVE_COMMAND, self._ctr[0], self._valve_rx)
+        ctr = self._small_bytes[:][2]  # (a buffer item is a bytes object; of bytes, an int)
+        status, lost, reason = codec.sequence_status(codec.VALVE_COMMAND, ctr, self._valve_rx)
         if status is not _OK and not status.accepted:
-            return codec.DecodedFrame(frame_id, codec.VALVE_COMMAND, status, {}, self._ctr[0], 0, reason)
+            return codec.DecodedFrame(frame_id, codec.VALVE_COMMAND, status, {}, ctr, 0, reason)
         return status, lost, reason
 
     def decode(self, frame_id: int, data: bytes) -> codec.DecodedFrame:
@@ -161,17 +163,17 @@ class CPlantCodec:
         if not isinstance(r, tuple):
             return r
         status, lost, reason = r
-        signals = {
-            "SensorCounter": self._sc[0],
-            "u": self._u[0] * self._u_scale + self._u_offset,
-            "mode": self._mode[0],
-        }
-        return codec.DecodedFrame(frame_id, codec.VALVE_COMMAND, status, signals, self._ctr[0], lost, reason)
+        mode, sc, ctr = self._small_bytes[:]
+        signals = {"SensorCounter": sc, "u": self._u[0] * self._u_scale + self._u_offset, "mode": mode}
+        return codec.DecodedFrame(frame_id, codec.VALVE_COMMAND, status, signals, ctr, lost, reason)
 
     def decode_command(self, frame_id: int, data: bytes) -> Command | codec.DecodedFrame:
         """``decode``'s outcome without its record for an accepted command (the same numbers:
-        ``u`` is the same double, the integers the same)."""
-        r = self._check(frame_id, data)
-        if not isinstance(r, tuple):
-            return r
-        return float(self._u[0] * self._u_scale + self._u_offset), self._mode[0], self._sc[0], r[1]
+        ``u`` is the same double, the integers the same); ``_check`` inline (once per period)."""
+        if frame_id != VALVE_ID or self._decode(data, len(data), self._u, self._mode, self._sc, self._ctr) != self._ok:
+            return self.rx.decode(frame_id, data)
+        mode, sc, ctr = self._small_bytes[:]
+        status, lost, reason = codec.sequence_status(codec.VALVE_COMMAND, ctr, self._valve_rx)
+        if status is not _OK and not status.accepted:
+            return codec.DecodedFrame(frame_id, codec.VALVE_COMMAND, status, {}, ctr, 0, reason)
+        return float(self._u[0] * self._u_scale + self._u_offset), mode, sc, lost
