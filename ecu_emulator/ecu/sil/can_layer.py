@@ -8,6 +8,11 @@ Raw units at this boundary are the DBC's (x_L 0.2 um, pressures 400 Pa, u 1 nA, 
 
 from __future__ import annotations
 
+import functools
+import struct
+from collections.abc import Callable
+from typing import Any
+
 from ecu_emulator.canbus import codec
 from ecu_emulator.ecu.interface import RxCounters, Sample
 from ecu_emulator.ecu.sil.ffi import Firmware, load_firmware
@@ -25,6 +30,33 @@ U32 = 1 << 32
 I32_MAX = 2**31 - 1
 I32_MIN = -(2**31)
 _COUNTER_FIELDS = RxCounters.field_names()
+
+
+_CODES = {"int8_t": "b", "uint8_t": "B", "int16_t": "h", "uint16_t": "H", "int32_t": "i", "uint32_t": "I"}
+
+
+def struct_reader(ffi: Any, cdata: Any, names: tuple[str, ...]) -> Callable[[], tuple[int, ...]]:
+    """A function giving the integer fields ``names`` of the struct ``cdata`` points to, in that
+    order, read in one ``struct.unpack_from`` of its memory (one call instead of a cffi attribute
+    read per field). The layout is cffi's (offsets and types from the cdef, which the loader checks
+    against the library's struct sizes), in native byte order."""
+    fields = dict(ffi.typeof(cdata).item.fields)
+    order = sorted(names, key=lambda n: fields[n].offset)
+    fmt, at = "=", 0
+    for n in order:
+        f = fields[n]
+        fmt += "x" * (f.offset - at) + _CODES[f.type.cname]
+        at = f.offset + ffi.sizeof(f.type)
+    unpack, buf = struct.Struct(fmt).unpack_from, ffi.buffer(cdata)
+    where = [order.index(n) for n in names]
+    if where == list(range(len(names))):
+        return functools.partial(unpack, buf)
+
+    def reordered() -> tuple[int, ...]:
+        vals = unpack(buf)
+        return tuple(vals[j] for j in where)
+
+    return reordered
 
 
 def _raw(v: float, q: float) -> int:
@@ -47,6 +79,11 @@ class CCanLayer:
         self._out_bytes = self.ffi.buffer(self._out)  # [:] is bytes, 5 times faster than bytes(cdata)
         self._latest: Sample | None = None
         self._mailbox = self.ecu.mailbox
+        self._read_mailbox = struct_reader(
+            self.ffi,
+            self.ffi.addressof(self.ecu, "mailbox"),
+            ("x_l_raw", "p_p_raw", "p_r_raw", "counter", "cmd_counter", "cmd_age_raw"),
+        )
 
     @property
     def counters(self) -> RxCounters:
@@ -58,13 +95,10 @@ class CCanLayer:
         buf = data if n == 8 else (data + bytes(8))[:8]  # the C reads 8 bytes (checks the DLC first)
         if self.lib.ecu_can_rx(self.ecu, frame_id, n & 0xFF, buf, t_us % U32) != ACCEPTED:
             return None
-        mb = self._mailbox  # the sample the C accepted, in the DBC's raw units (cffi ints)
+        # the sample the C accepted, in the DBC's raw units
+        x, pp, pr, counter, cmd_counter, age = self._read_mailbox()
         self._latest = s = Sample(
-            Measurement(mb.x_l_raw * Q_X, mb.p_p_raw * Q_P, mb.p_r_raw * Q_P),
-            mb.counter,
-            t_us,
-            mb.cmd_counter,
-            codec.cmd_age_us(mb.cmd_age_raw),
+            Measurement(x * Q_X, pp * Q_P, pr * Q_P), counter, t_us, cmd_counter, codec.cmd_age_us(age)
         )
         return s
 
