@@ -27,6 +27,7 @@ _VALVE = codec.message(codec.VALVE_COMMAND)
 VALVE_ID = _VALVE.frame_id
 SENSORS_ID = _SENSORS.frame_id
 _OK = codec.RxStatus.OK
+_Q_CMD_AGE = codec.resolution(codec.PLANT_SENSORS, "CmdAge")  # us, as codec.cmd_age_raw uses it
 
 
 class PlantCodec(Protocol):
@@ -138,8 +139,16 @@ class CPlantCodec:
         return self.tx.counter
 
     def encode_sensors(self, x_L: float, P_p: float, P_r: float, cmd_counter: int, cmd_age_us: float | None) -> bytes:
-        counter = self.tx.next_counter()
-        age = codec.cmd_age_raw(cmd_age_us)
+        # E2ESender.next_counter and codec.cmd_age_raw, inline (once per period; the frames
+        # equal PyPlantCodec's, which calls them: tests/test_plant_codec.py)
+        tx = self.tx
+        tx.counter = counter = (tx.counter + 1) % codec.COUNTER_MODULO
+        if cmd_age_us is None:
+            age = codec.CMD_AGE_UNKNOWN
+        else:
+            age = int(max(cmd_age_us, 0.0) / _Q_CMD_AGE + 0.5)
+            if age > codec.CMD_AGE_UNKNOWN:
+                age = codec.CMD_AGE_UNKNOWN
         if self._encode(self._scalings, x_L, P_p, P_r, cmd_counter, age, counter, self._out):
             for sc, v in ((self._x, x_L), (self._pp, P_p), (self._pr, P_r), (self._cc, cmd_counter)):
                 sc.raw(v)  # a NaN: the reference's error names the signal

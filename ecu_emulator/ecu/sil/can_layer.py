@@ -107,7 +107,9 @@ class CCanLayer:
 
     def release(self, t_us: int) -> Sample | None:
         self.lib.ecu_can_note_release(self.ecu, t_us % U32)
-        return self._latest if self._mailbox.valid else None
+        # the mailbox is valid from its first accepted sample on (ecu_can.c sets valid only
+        # then and never clears it), which is when rx set _latest: no read of the field
+        return self._latest
 
     def pack_valve(self, u_A: float, mode: int, sensor_counter: int | None = None) -> bytes:
         u_nA = round(u_A * 1e9)  # saturated to int32 (comparisons: cheaper than min/max calls)
