@@ -130,19 +130,16 @@ class CPlantCodec:
         )
         u = _VALVE.get_signal_by_name("u")
         self._u_scale, self._u_offset = u.scale, u.offset
-        self.tx = codec.E2ESender(codec.PLANT_SENSORS)
+        # the alive counter of the last frame encoded (0 before the first), kept as
+        # codec.E2ESender keeps it: a plain attribute, read by the plant node every sample
+        self.counter = 0
         self.rx = codec.Receiver()
         self._valve_rx = self.rx[codec.VALVE_COMMAND]
-
-    @property
-    def counter(self) -> int:
-        return self.tx.counter
 
     def encode_sensors(self, x_L: float, P_p: float, P_r: float, cmd_counter: int, cmd_age_us: float | None) -> bytes:
         # E2ESender.next_counter and codec.cmd_age_raw, inline (once per period; the frames
         # equal PyPlantCodec's, which calls them: tests/test_plant_codec.py)
-        tx = self.tx
-        tx.counter = counter = (tx.counter + 1) % codec.COUNTER_MODULO
+        self.counter = counter = (self.counter + 1) % codec.COUNTER_MODULO
         if cmd_age_us is None:
             age = codec.CMD_AGE_UNKNOWN
         else:

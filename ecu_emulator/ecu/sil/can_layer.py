@@ -21,6 +21,7 @@ from plant_sim.sensors import Measurement
 ACCEPTED = 0
 Q_X = codec.resolution(codec.PLANT_SENSORS, "x_L")
 Q_P = codec.resolution(codec.PLANT_SENSORS, "P_p")
+Q_CMD_AGE = codec.resolution(codec.PLANT_SENSORS, "CmdAge")
 Q_XI1 = codec.resolution(codec.ECU_STATUS1, "xi1")
 Q_Z4 = codec.resolution(codec.ECU_STATUS1, "z4")
 Q_W_OPT = codec.resolution(codec.ECU_STATUS2, "w_opt")
@@ -97,9 +98,8 @@ class CCanLayer:
             return None
         # the sample the C accepted, in the DBC's raw units
         x, pp, pr, counter, cmd_counter, age = self._read_mailbox()
-        self._latest = s = Sample(
-            Measurement(x * Q_X, pp * Q_P, pr * Q_P), counter, t_us, cmd_counter, codec.cmd_age_us(age)
-        )
+        age_us = None if age >= codec.CMD_AGE_UNKNOWN else int(age * Q_CMD_AGE)  # codec.cmd_age_us, inline
+        self._latest = s = Sample(Measurement(x * Q_X, pp * Q_P, pr * Q_P), counter, t_us, cmd_counter, age_us)
         return s
 
     def latest(self) -> Sample | None:
