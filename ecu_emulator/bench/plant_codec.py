@@ -27,6 +27,7 @@ _VALVE = codec.message(codec.VALVE_COMMAND)
 VALVE_ID = _VALVE.frame_id
 SENSORS_ID = _SENSORS.frame_id
 _OK = codec.RxStatus.OK
+_E2E_OK = codec.E2EStatus.OK
 _Q_CMD_AGE = codec.resolution(codec.PLANT_SENSORS, "CmdAge")  # us, as codec.cmd_age_raw uses it
 
 
@@ -179,7 +180,13 @@ class CPlantCodec:
         if frame_id != VALVE_ID or self._decode(data, len(data), self._u, self._mode, self._sc, self._ctr) != self._ok:
             return self.rx.decode(frame_id, data)
         mode, sc, ctr = self._small_bytes[:]
-        status, lost, reason = codec.sequence_status(codec.VALVE_COMMAND, ctr, self._valve_rx)
+        rx = self._valve_rx
+        last = rx.last_valid_counter
+        if last is not None and ctr == (last + 1) % codec.COUNTER_MODULO:
+            # sequence_status's usual case (delta 1: OK, nothing lost), inline
+            rx.last_valid_counter, rx.lost_data, rx.status = ctr, 0, _E2E_OK
+            return float(self._u[0] * self._u_scale + self._u_offset), mode, sc, 0
+        status, lost, reason = codec.sequence_status(codec.VALVE_COMMAND, ctr, rx)
         if status is not _OK and not status.accepted:
             return codec.DecodedFrame(frame_id, codec.VALVE_COMMAND, status, {}, ctr, 0, reason)
         return float(self._u[0] * self._u_scale + self._u_offset), mode, sc, lost

@@ -93,18 +93,21 @@ class PlantNode:
         # (sampling instant, the command it integrated, the rate); None before the first
         self.sample_rate: tuple[int, float, tuple[float, ...]] | None = None
         self._sampled_us = -1  # the last sampling instant
+        # advance length (us) -> (dt in s, RK4 steps); at most period_us entries: a sample each period
+        self._steps: dict[int, tuple[float, int]] = {}
         medium.attach(NAME, self.on_frame)
         sched.at(phase_us, self._sample)
 
     def advance_to(self, t_us: int) -> None:
-        if t_us <= self.t_us:
-            return
-        dt = (t_us - self.t_us) * 1e-6
-        n = math.ceil(dt / self.max_step_s - 1e-9)
-        if n < 1:
-            n = 1
         start = self.t_us
-        self.plant.advance(self.u, dt, n)
+        if t_us <= start:
+            return
+        steps = self._steps.get(t_us - start)  # (dt in s, RK4 steps) of this length, computed once
+        if steps is None:
+            dt = (t_us - start) * 1e-6
+            n = math.ceil(dt / self.max_step_s - 1e-9)
+            steps = self._steps[t_us - start] = (dt, n if n >= 1 else 1)
+        self.plant.advance(self.u, *steps)
         if start == self._sampled_us:  # the first advance from a sample: its first stage is the rate there
             self.sample_rate = (start, self.u, self.plant.start_rate)
         self.plant.t = t_us * 1e-6
