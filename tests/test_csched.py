@@ -1,7 +1,7 @@
 """The C scheduler (``canbus/csched.c``) against the Python reference (``vtime.Scheduler``): the
 same random programs of events (ties of time and priority, reserved keys, the after-instant
-action, events run inline through ``next_is``, queries) give the same sequence of events on
-both, an action's exception leaves both in the same state, and a scheduler held in a cycle with
+action, events run inline through ``next_is``, a re-armed timer, queries) give the same sequence
+of events on both, an action's exception leaves both in the same state, and a scheduler held in a cycle with
 its actions is collected. A source that does not compile, and a bad ``ASEHA_SCHED``, are one
 line each."""
 
@@ -44,6 +44,10 @@ class Program:
         self.keys: list[int] = []
         self.after_pending = False
         self.n = 0
+        # re-armed timers (vtime.Timer, or the C one on the C scheduler); their due times never
+        # move earlier, as the nodes' do not
+        self.timers = [vtime.new_timer(sched, self.fired(i), self.rng.randrange(4)) for i in range(3)]
+        self.last_due = [0, 0, 0]
 
     def action(self, label: int) -> Any:
         def run(t: int) -> None:
@@ -56,6 +60,13 @@ class Program:
         self.after_pending = False
         self.log.append(("after", t, self.s.now_us))
         self.step(t)
+
+    def fired(self, i: int) -> Any:
+        def run(t: int) -> None:
+            self.log.append(("timer", i, t, self.s.now_us, self.timers[i].armed))
+            self.step(t)
+
+        return run
 
     def queue(self, t: int) -> None:
         r = self.rng
@@ -75,8 +86,13 @@ class Program:
         if not self.after_pending and r.random() < 0.3:
             self.after_pending = True
             s.after_instant(self.after)
+        if r.random() < 0.5:
+            i = r.randrange(3)
+            self.last_due[i] = max(self.last_due[i], t + r.choice((0, 1, 2, 7)))
+            self.timers[i].arm(self.last_due[i])
         q_t, q_p = t + r.choice((0, 1, 2)), r.randrange(4)
-        self.log.append(("due", q_t, q_p, s.nothing_due(q_t, q_p), s.next_is(q_t, q_p)))
+        armed = tuple(tm.armed for tm in self.timers)
+        self.log.append(("due", q_t, q_p, s.nothing_due(q_t, q_p), s.next_is(q_t, q_p), armed))
         if self.n < 400 and r.random() < 0.3:
             end, prio = t + r.choice((0, 1, 4)), r.choice((PRIO_BUS, PRIO_ARB))
             if s.next_is(end, prio):  # what the medium does with a frame's end
@@ -99,7 +115,7 @@ def test_c_and_python_run_the_same_events(seed: int) -> None:
     ref = Program(Scheduler(), seed).run()
     got = Program(c_type(), seed).run()
     assert len(ref) > 100  # the program did something
-    assert {e[0] for e in ref} >= {"run", "after", "due", "end"}
+    assert {e[0] for e in ref} >= {"run", "after", "due", "end", "timer"}
     assert got == ref
 
 

@@ -31,7 +31,7 @@ import can
 
 from ecu_emulator.canbus import codec
 from ecu_emulator.canbus.medium import Medium
-from ecu_emulator.canbus.vtime import PRIO_TASK, EventScheduler
+from ecu_emulator.canbus.vtime import PRIO_TASK, EventScheduler, new_timer
 from ecu_emulator.ecu.factory import make_can_layer
 from ecu_emulator.ecu.interface import (
     CanLayer,
@@ -103,12 +103,9 @@ class EcuNode:
         self.k_last = -1  # the slot of the last release
         self._pending: tuple[int, Sample] | None = None  # newest accepted sample not yet used
         self._sent: set[int] = set()  # slots a command was computed for (the last 32)
-        # the bridge deadline (arrival release): one timer, re-armed (see _deadline): the newest
-        # release's deadline and the scheduler's order key reserved then; whether one is queued
-        self._deadline_us = 0
-        self._deadline_key = 0
-        self._deadline_armed = False
-        self._deadline_cb = self._deadline
+        # the bridge deadline (arrival release): one timer, re-armed at each release (vtime.Timer:
+        # one queued event at a time, in the place an event queued at the newest release has)
+        self._deadline_timer = new_timer(sched, self._deadline, PRIO_TASK)
         medium.attach(NAME, self.on_frame)
         if self.release == "timer":
             sched.at(phase_us, self._timer)
@@ -151,23 +148,12 @@ class EcuNode:
 
     def _arm_deadline(self, due_us: int) -> None:
         """Bridge the next slot at ``due_us`` unless a newer sample comes first (arrival release)."""
-        self._deadline_us = due_us
-        self._deadline_key = self.sched.reserve()
-        if not self._deadline_armed:
-            self._deadline_armed = True
-            self.sched.at_reserved(due_us, self._deadline_cb, PRIO_TASK, self._deadline_key)
+        self._deadline_timer.arm(due_us)
 
     def _deadline(self, t_us: int) -> None:
-        """The bridge deadline: one queued event instead of one per release. When releases came
-        since it was armed, it moves on to the newest one's deadline, ordered by the key reserved
-        at that release: the same place in the run as a deadline event queued then; the events it
-        skips are those that would have found a newer release and done nothing. With ``bridge_us``
-        at least one period a newer release's deadline is never earlier than the one queued."""
-        due = self._deadline_us
-        if due > t_us:
-            self.sched.at_reserved(due, self._deadline_cb, PRIO_TASK, self._deadline_key)
-            return
-        self._deadline_armed = False
+        """The bridge deadline: the newest release's deadline has come with no newer sample (the
+        timer runs this only then). With ``bridge_us`` at least one period a newer release's
+        deadline is never earlier than the one queued."""
         self._task(t_us)  # no newer sample in time: bridge the next slot
 
     def _task(self, t_us: int) -> None:

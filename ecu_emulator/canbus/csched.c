@@ -554,6 +554,179 @@ static PyTypeObject csched_type = {
 /* clang-format on */
 
 /* ------------------------------------------------------------------------------------------
+ * Timer: one re-armed timer on the C scheduler (vtime.Timer): arm(due_us) takes a new key each
+ * time and queues an event only when none is queued; when that event comes before the newest
+ * due time, it is queued again at it, with the newest key, here, without calling Python; at the
+ * due time the action runs. The same events in the same order as queuing one event per arm and
+ * letting only the newest act.
+ * ---------------------------------------------------------------------------------------- */
+
+typedef struct
+{
+    PyObject ob_base;
+    csched_t *sched;  /**< the scheduler (strong) */
+    PyObject *action; /**< called as action(t_us) at the due time (strong) */
+    int64_t prio;     /**< the events' priority */
+    int64_t due_us;   /**< the newest due time */
+    int64_t key;      /**< the key reserved by the newest arm */
+    int armed;        /**< an event of this timer is queued */
+} ctimer_t;
+
+static PyTypeObject ctimer_type;
+
+/**
+ * @brief arm(due_us): the action is due at due_us (the newest arm counts); its order among
+ *        events at that time and priority is that of an event queued now (a key reserved now).
+ * @return None, or NULL with TypeError, ValueError (a due time in the past, when an event must
+ *         be queued) or MemoryError set
+ *
+ * Scaling and overflow behaviour: takes one key of the scheduler's counter per call.
+ */
+static PyObject *ctimer_arm(ctimer_t *tm, PyObject *arg)
+{
+    int64_t due;
+    if (as_i64(arg, &due) != 0)
+    {
+        return NULL;
+    }
+    csched_t *s = tm->sched;
+    if (s == NULL)
+    {
+        PyErr_SetString(PyExc_RuntimeError, "a cleared timer");
+        return NULL;
+    }
+    tm->due_us = due;
+    tm->key = s->next_key;
+    s->next_key += 1;
+    if (!tm->armed)
+    {
+        PyObject *r = queue_event(s, due, tm->prio, tm->key, (PyObject *)tm);
+        if (r == NULL)
+        {
+            return NULL;
+        }
+        Py_DECREF(r);
+        tm->armed = 1;
+    }
+    Py_RETURN_NONE;
+}
+
+/**
+ * @brief The queued event (the scheduler calls the timer with t_us): queued again at the newest
+ *        due time if that is later, else the action runs.
+ * @return None or the action's result, or NULL with an exception set
+ *
+ * Scaling and overflow behaviour: none.
+ */
+static PyObject *ctimer_call(ctimer_t *tm, PyObject *args, PyObject *kwds)
+{
+    PyObject *arg;
+    int64_t t_us;
+    if ((kwds != NULL) && (PyDict_GET_SIZE(kwds) != 0))
+    {
+        PyErr_SetString(PyExc_TypeError, "a timer takes no keyword arguments");
+        return NULL;
+    }
+    if (!PyArg_UnpackTuple(args, "Timer", 1, 1, &arg) || (as_i64(arg, &t_us) != 0))
+    {
+        return NULL;
+    }
+    if ((tm->sched == NULL) || (tm->action == NULL))
+    {
+        PyErr_SetString(PyExc_RuntimeError, "a cleared timer");
+        return NULL;
+    }
+    if (tm->due_us > t_us)
+    {
+        return queue_event(tm->sched, tm->due_us, tm->prio, tm->key, (PyObject *)tm);
+    }
+    tm->armed = 0;
+    return PyObject_CallOneArg(tm->action, arg);
+}
+
+static PyObject *ctimer_get_armed(ctimer_t *tm, void *closure)
+{
+    (void)closure;
+    return PyBool_FromLong(tm->armed);
+}
+
+static PyObject *ctimer_get_due(ctimer_t *tm, void *closure)
+{
+    (void)closure;
+    return PyLong_FromLongLong((long long)tm->due_us);
+}
+
+static int ctimer_traverse(ctimer_t *tm, visitproc visit, void *arg)
+{
+    Py_VISIT((PyObject *)tm->sched);
+    Py_VISIT(tm->action);
+    return 0;
+}
+
+static int ctimer_clear(ctimer_t *tm)
+{
+    PyObject *sched = (PyObject *)tm->sched;
+    tm->sched = NULL;
+    Py_XDECREF(sched);
+    Py_CLEAR(tm->action);
+    return 0;
+}
+
+static void ctimer_dealloc(ctimer_t *tm)
+{
+    PyObject_GC_UnTrack(tm);
+    (void)ctimer_clear(tm);
+    Py_TYPE(tm)->tp_free((PyObject *)tm);
+}
+
+/** @brief Timer(sched, action, prio): not armed. */
+static PyObject *ctimer_new(PyTypeObject *type, PyObject *args, PyObject *kwds)
+{
+    PyObject *sched, *action;
+    long long prio;
+    static char *kwlist[] = {"sched", "action", "prio", NULL};
+    if (!PyArg_ParseTupleAndKeywords(args, kwds, "O!OL", kwlist, &csched_type, &sched, &action,
+                                     &prio))
+    {
+        return NULL;
+    }
+    ctimer_t *tm = (ctimer_t *)type->tp_alloc(type, 0);
+    if (tm != NULL)
+    {
+        tm->sched = (csched_t *)Py_NewRef(sched);
+        tm->action = Py_NewRef(action);
+        tm->prio = (int64_t)prio;
+    }
+    return (PyObject *)tm;
+}
+
+static PyMethodDef ctimer_methods[] = {
+    {"arm", (PyCFunction)(void (*)(void))ctimer_arm, METH_O, "arm(due_us)"}, {NULL, NULL, 0, NULL}};
+
+static PyGetSetDef ctimer_getset[] = {
+    {"armed", (getter)(void (*)(void))ctimer_get_armed, NULL, "an event is queued", NULL},
+    {"due_us", (getter)(void (*)(void))ctimer_get_due, NULL, "the newest due time, us", NULL},
+    {NULL, NULL, NULL, NULL, NULL}};
+
+/* PyVarObject_HEAD_INIT ends in its own comma: left as written */
+/* clang-format off */
+static PyTypeObject ctimer_type = {
+    PyVarObject_HEAD_INIT(NULL, 0)
+    .tp_name = "_aseha_csched.Timer",
+    .tp_basicsize = sizeof(ctimer_t),
+    .tp_flags = Py_TPFLAGS_DEFAULT | Py_TPFLAGS_HAVE_GC,
+    .tp_doc = "vtime.Timer on the C scheduler",
+    .tp_new = ctimer_new,
+    .tp_call = (ternaryfunc)(void (*)(void))ctimer_call,
+    .tp_dealloc = (destructor)(void (*)(void))ctimer_dealloc,
+    .tp_traverse = (traverseproc)(void (*)(void))ctimer_traverse,
+    .tp_clear = (inquiry)(void (*)(void))ctimer_clear,
+    .tp_methods = ctimer_methods,
+    .tp_getset = ctimer_getset,
+};
+/* clang-format on */
+
+/* ------------------------------------------------------------------------------------------
  * MediumCore: the hot part of vtime.CanMedium (transmit, arbitration, end of frame) on the C
  * scheduler. The Python CanMedium keeps everything else (ports, latency, fault pipelines,
  * foreign frames, listeners) and owns one core; the core calls back into it for what it does
@@ -1578,7 +1751,8 @@ static int intern(PyObject **slot, const char *name)
 
 PyMODINIT_FUNC PyInit__aseha_csched(void)
 {
-    if ((PyType_Ready(&csched_type) < 0) || (PyType_Ready(&cmedium_type) < 0))
+    if ((PyType_Ready(&csched_type) < 0) || (PyType_Ready(&cmedium_type) < 0)
+        || (PyType_Ready(&ctimer_type) < 0))
     {
         return NULL;
     }
@@ -1595,7 +1769,8 @@ PyMODINIT_FUNC PyInit__aseha_csched(void)
         return NULL;
     }
     if ((PyModule_AddObjectRef(m, "Scheduler", (PyObject *)&csched_type) < 0)
-        || (PyModule_AddObjectRef(m, "MediumCore", (PyObject *)&cmedium_type) < 0))
+        || (PyModule_AddObjectRef(m, "MediumCore", (PyObject *)&cmedium_type) < 0)
+        || (PyModule_AddObjectRef(m, "Timer", (PyObject *)&ctimer_type) < 0))
     {
         Py_DECREF(m);
         return NULL;

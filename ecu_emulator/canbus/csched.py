@@ -113,14 +113,18 @@ def build(source: Path = SOURCE, build_dir: Path = BUILD_DIR) -> Path:
                 return target
             target.parent.mkdir(parents=True, exist_ok=True)
             tmp = target.with_name(f".{os.getpid()}{suffix}")
-            cmd = [*_compiler(), *CFLAGS, f"-I{include}", str(source), "-o", str(tmp)]
+            src = target.with_name(f".{os.getpid()}.c")  # the very text the digest names
+            src.write_bytes(text)
+            cmd = [*_compiler(), *CFLAGS, f"-I{include}", str(src), "-o", str(tmp)]
             try:
                 proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
             except OSError as exc:
                 raise SchedulerBuildError(f"cannot run the C compiler {cmd[0]}: {exc.strerror}") from None
+            src.unlink(missing_ok=True)
             if proc.returncode != 0:
                 tmp.unlink(missing_ok=True)
-                raise SchedulerBuildError(f"compiling {source.name} failed: {_cause(proc.stderr + proc.stdout)}")
+                cause = _cause(proc.stderr + proc.stdout).replace(src.name, source.name)
+                raise SchedulerBuildError(f"compiling {source.name} failed: {cause}")
             os.replace(tmp, target)
     except OSError as exc:  # a read-only checkout, a full disk
         raise SchedulerBuildError(f"cannot write {build_dir}: {exc.strerror}") from None
@@ -152,6 +156,14 @@ def medium_core_type(sched: object) -> Any:
     for mod in _loaded.values():
         if type(sched) is mod.Scheduler:
             return mod.MediumCore
+    return None
+
+
+def timer_type(sched: object) -> Any:
+    """The C ``Timer`` type when ``sched`` is a C scheduler, else None."""
+    for mod in _loaded.values():
+        if type(sched) is mod.Scheduler:
+            return mod.Timer
     return None
 
 

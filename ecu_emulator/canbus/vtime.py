@@ -144,6 +144,54 @@ class Scheduler:
         return not h or h[0][0] > t_us or h[0][1] > prio
 
 
+class ReTimer(Protocol):
+    """One re-armed timer (``Timer``, or its C twin on the C scheduler)."""
+
+    @property
+    def armed(self) -> bool: ...
+
+    def arm(self, due_us: int) -> None: ...
+
+
+class Timer:
+    """One timer a node re-arms often (a bridge deadline, a hold time), with the events of one
+    queued event per ``arm`` of which only the newest acts, for one event at a time: ``arm`` takes
+    a key now (``reserve``: the place an event queued now would have among events at its time and
+    priority) and queues an event only when none is; an event that comes before the newest due
+    time is queued again at it, with the newest key; the events it skips are the ones that would
+    have found a newer arm and done nothing. ``action(t_us)`` runs at the newest due time. Due
+    times must not move earlier than the queued event (the callers' due times never do)."""
+
+    def __init__(self, sched: EventScheduler, action: Action, prio: int) -> None:
+        self.sched, self.action, self.prio = sched, action, prio
+        self.due_us = 0
+        self._key = 0
+        self.armed = False
+
+    def arm(self, due_us: int) -> None:
+        self.due_us = due_us
+        self._key = self.sched.reserve()
+        if not self.armed:
+            self.sched.at_reserved(due_us, self, self.prio, self._key)
+            self.armed = True
+
+    def __call__(self, t_us: int) -> None:
+        if self.due_us > t_us:
+            self.sched.at_reserved(self.due_us, self, self.prio, self._key)
+            return
+        self.armed = False
+        self.action(t_us)
+
+
+def new_timer(sched: EventScheduler, action: Action, prio: int) -> ReTimer:
+    """A ``Timer`` on ``sched``: the C one on the C scheduler."""
+    c_type = csched.timer_type(sched)
+    if c_type is None:
+        return Timer(sched, action, prio)
+    timer: ReTimer = c_type(sched, action, prio)
+    return timer
+
+
 def new_scheduler() -> EventScheduler:
     """The scheduler of a virtual-time run: the C one (``csched``) unless ``ASEHA_SCHED`` is
     ``py`` or (with ``auto``, the default) it cannot be built here; ``c`` insists on it
