@@ -505,3 +505,29 @@ def test_c_profiles_and_rk4_under_sanitizers(tmp_path: Path) -> None:
     m = re.fullmatch(r"host_bench_plant: (\d+) passed, (\d+) failed", run.stdout.strip().splitlines()[-1])
     assert m is not None and int(m.group(1)) > 200 and m.group(2) == "0", out
     assert "runtime error" not in out and "AddressSanitizer" not in out, out
+
+
+def test_an_advance_from_its_own_state_equals_plant_whatever_came_between(fw: Firmware) -> None:
+    """CPlant keeps the state of its last advance in its C buffer and skips loading it again when
+    the next advance starts from that very list: a right-hand side at another state, a new state
+    (set_state), a state list replaced by one of the same values, all between two advances, leave
+    the next one equal to Plant's."""
+    sc = BUILTIN["compound"]
+    ref, c = Plant(sc.plant, sc.build_disturbances()), CPlant(fw, sc.plant, sc.build_disturbances())
+    s0 = initial_state(sc)
+    for p in (ref, c):
+        p.set_state(s0, 0.2)
+    other = [v * 1.5 for v in s0]
+    for k, between in enumerate(["nothing", "rhs", "set_state", "same values", "rhs", "nothing"] * 3):
+        if between == "rhs":
+            assert bits(c.rhs(c.t, other, 0.1)) == bits(ref.rhs(ref.t, other, 0.1))
+        elif between == "set_state":
+            moved = [v + 1e-6 * k for v in c.s]
+            ref.set_state(moved, ref.t)
+            c.set_state(moved, c.t)
+        elif between == "same values":
+            c.s = list(c.s)
+        u = 0.02 * (k % 5) - 0.04
+        ref.advance(u, 7e-4, 2)
+        c.advance(u, 7e-4, 2)
+        assert bits(c.s) == bits(ref.s) and c.t == ref.t and bits(c.start_rate) == bits(ref.start_rate), between

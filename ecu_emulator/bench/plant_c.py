@@ -128,6 +128,10 @@ class CPlant(Plant):
         c.c_li, c.jerk_flow, c.remark2 = self._c_li, self._jerk_flow, 1 if self._remark2 else 0
         self._c = c
         self._sbuf = fw.ffi.new("double[5]")
+        # the state list the last advance made from _sbuf (which still holds its doubles): the next
+        # advance from that very list skips loading it (every writer of s replaces the list)
+        self._s_out: list[float] | None = None
+        self._rbuf = fw.ffi.new("double[5]")  # rhs's state (not _sbuf, which keeps the state)
         self._tbuf = fw.ffi.new("double[1]")
         self._rate = fw.ffi.new("double[5]")
         self._rhs = fw.lib.bench_plant_rhs
@@ -159,7 +163,7 @@ class CPlant(Plant):
 
     def rhs(self, t: float, s: Sequence[float], u_cmd: float) -> tuple[float, float, float, float, float]:
         """Plant.rhs in C (the disturbances evaluated in C, or here at ``t``)."""
-        sb, out = self._sbuf, self._rate_at
+        sb, out = self._rbuf, self._rate_at
         sb[0:5] = s
         if self._d is None or self._rhs_d(self._c, self._d, t, sb, u_cmd, out):
             if self._jerk is not None:  # Python's profiles (raising where they raise)
@@ -201,13 +205,14 @@ class CPlant(Plant):
     def advance(self, u_cmd: float, period: float, substeps: int) -> None:
         h = period / substeps
         sb, tb, rate = self._sbuf, self._tbuf, self._rate
-        sb[0:5] = self.s
+        if self.s is not self._s_out:
+            sb[0:5] = self.s
         tb[0] = self.t
         if self._d is None or self._rk4_d(self._c, self._d, sb, tb, u_cmd, h, substeps, rate):
             # (nothing written) Python's profiles, raising where they raise
             self._advance_py(u_cmd, h, substeps, self.t)
         self.start_rate = tuple(rate)  # iterating a double[5]: its 5 values, as ffi.unpack reads them
-        self.s = s = list(sb)
+        self.s = self._s_out = s = list(sb)
         self.t = t = tb[0]
         if abs(s[0]) > self._x_stroke:
             raise PlantLimitError(f"piston left its stroke: x_L = {s[0]:.4f} m at t = {t:.4f} s")
