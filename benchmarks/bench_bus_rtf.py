@@ -16,10 +16,11 @@ an older commit of the bench, all in one run.
 3. Where a period's microseconds go (SIL, this tree): each part timed alone on the objects the
    bench uses (median of repetitions). ``medium_scheduler`` is the medium and the scheduler of
    their own: ``medium_only_run``, the bench's frames at the bench's instants through
-   ``CanMedium`` and ``Scheduler`` with nodes that do nothing else (``us_medium_only``, timed in
-   every round beside the floor), less the floor and the frame length. ``trace`` is the row of
-   each sample (the plant's right-hand side, which the bus-free loop takes from the integration's
-   first stage instead, the true d_ext, the ECU's columns); ``sensors`` (noise and quantization
+   ``CanMedium`` and its scheduler (the C ones where they build: ``canbus/csched.c``) with nodes
+   that do nothing else (``us_medium_only``, timed in every round beside the floor), less the
+   floor and the frame length (one cffi call of ``bench_frame_bits``; the medium's C core calls it
+   through its address, cheaper still). ``trace`` is the row of each sample (the true d_ext from
+   the rate the plant's next advance starts with, the row, the ECU's columns); ``sensors`` (noise and quantization
    of a sample) and ``reference`` (the trajectory at a sample) cost the bus-free loop the same.
    ``rest`` is the remainder of the measured period: the nodes' own Python (the plant and ECU
    nodes' logic, their records, the calls into C). Parts measured alone run on warm caches: in
@@ -289,7 +290,11 @@ def medium_only_run(periods: int, status_every: int = 10) -> float:
     fw = host_c.load()
     sched = new_scheduler()
     medium = CanMedium(
-        sched, "virtual", "bench-medium-only", frame_bits=host_c.c_frame_bits(fw) if fw else codec.frame_bits
+        sched,
+        "virtual",
+        "bench-medium-only",
+        frame_bits=host_c.c_frame_bits(fw) if fw else codec.frame_bits,
+        frame_bits_address=host_c.c_frame_bits_address(fw) if fw else 0,
     )
     frames = period_frames(2.0 + 2.0 / status_every)
     sensors = [d for fid, d in frames if fid == 0x110]
@@ -374,7 +379,7 @@ def parts_us(frames_per_period: float, actuation_us: float) -> dict[str, float]:
         layer.release(k * 1000 + 1)
         layer.pack_valve(3e-3, 1, k)
 
-    bits = host_c.c_frame_bits(fw)
+    bits = fw.lib.bench_frame_bits  # the medium's C core calls it through its address, without cffi: a bound
     algo = SilEcu(DEFAULT, "PABESO", "DBLF-CFBC", fw=fw)
     ref = reference(sc, 0.1)
     algo.reset((s0[0], ref.v, ref.a, 0.0))
@@ -391,9 +396,10 @@ def parts_us(frames_per_period: float, actuation_us: float) -> dict[str, float]:
 
     def trace() -> None:
         # what run_over_bus records of a sample (on_sample) and of the ECU's output for it
-        # (on_output): the plant's right-hand side, the true d_ext, the row, the ECU's columns
+        # (on_output): the true d_ext from the rate the plant's next advance starts with, the
+        # row, the ECU's columns
         s = plant.s
-        rate = plant.rhs(0.1, s, 3e-3)
+        rate = plant.start_rate
         acc, d_ext = d_ext_of(0.1, s, 3e-3, rate)
         row = new_row(0.1, s, acc, ref.x, 3e-3, d_ext)
         rows.append(row)
@@ -410,9 +416,9 @@ def parts_us(frames_per_period: float, actuation_us: float) -> dict[str, float]:
         "ecu_can_layer": median_us(can_layer, 3000)
         + status_share * median_us(lambda: layer.pack_status(1, 1e-5, 0.5, 100.0, 1e-3), 3000),
         "pythoncan_send_recv": math.nan,  # the floor, measured in every round (main)
-        "frame_length": frames_per_period * median_us(lambda: bits(0x110, sensors[3]), 5000),
+        "frame_length": frames_per_period * median_us(lambda: bits(0x110, sensors[3], 8), 5000),
         "ecu_step": median_us(ecu_step, 2000),
-        # (the bus-free loop pays sensors and reference too, and the trace but its right-hand side)
+        # (the bus-free loop pays sensors, reference and the trace too)
         "trace": median_us(trace, 2000),
         "sensors": median_us(lambda: sens.sample(s0[0], s0[2], s0[3]), 3000),
         "reference": median_us(lambda: reference(sc, 0.1), 5000),
