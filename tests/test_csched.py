@@ -187,7 +187,7 @@ def test_new_scheduler_follows_aseha_sched(monkeypatch: pytest.MonkeyPatch) -> N
     monkeypatch.setenv("ASEHA_SCHED", "py")
     assert type(vtime.new_scheduler()) is Scheduler
     monkeypatch.setenv("ASEHA_SCHED", "fast")
-    with pytest.raises(csched.SchedulerBuildError, match=r"^ASEHA_SCHED must be one of auto, c, py, got 'fast'$"):
+    with pytest.raises(csched.SchedulerBuildError, match=r"^ASEHA_SCHED must be one of auto, c, py, not 'fast'$"):
         vtime.new_scheduler()
 
 
@@ -267,3 +267,14 @@ def test_c_scheduler_under_sanitizers(tmp_path: Path) -> None:
     )
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert proc.stdout.split() == ["differ", "0"]
+
+
+def test_a_bad_aseha_sched_is_one_line_from_the_cli(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from ecu_emulator.cli import main
+
+    monkeypatch.setenv("ASEHA_SCHED", "fast")
+    rc = main(["run", "--duration", "0.05", "--backend", "mil"])
+    err = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]
+    assert rc == 2 and len(err) == 1 and "ASEHA_SCHED" in err[0], err

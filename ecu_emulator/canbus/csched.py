@@ -44,7 +44,7 @@ def scheduler_mode() -> str:
     """``ASEHA_SCHED`` (default ``auto``), checked."""
     mode = os.environ.get("ASEHA_SCHED", "auto").strip().lower() or "auto"
     if mode not in MODES:
-        raise SchedulerBuildError(f"ASEHA_SCHED must be one of {', '.join(MODES)}, got {mode!r}")
+        raise SchedulerBuildError(f"ASEHA_SCHED must be one of {', '.join(MODES)}, not {mode!r}")
     return mode
 
 

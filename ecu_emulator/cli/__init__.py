@@ -10,6 +10,7 @@ from collections.abc import Sequence
 from typing import NoReturn
 
 from ecu_emulator.canbus.buslog import LogReadError
+from ecu_emulator.canbus.csched import SchedulerBuildError
 from ecu_emulator.canbus.faults import FaultConfigError
 from ecu_emulator.canbus.vtime import BusUnavailableError
 from ecu_emulator.cli import ecu, firmware, paper, plant, replay, run, sweep
@@ -54,6 +55,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         PaperOptionError,
         GridError,
         FaultConfigError,
+        SchedulerBuildError,
     ) as exc:
         print(f"aseha: error: {exc}", file=sys.stderr)
         return 2
