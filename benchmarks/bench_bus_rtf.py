@@ -182,9 +182,19 @@ def callgrind_figures(trees: dict[str, Path], frames_per_period: float) -> dict[
     out["medium_only_ratio"] = out["now_medium_only"] / out["pythoncan_floor"]
     out["nodes_beyond_medium"] = out["now_sil_bus"] - out["now_sil_nobus"] - out["now_medium_only"]
     if "before_sil_bus" in out:
-        plain = out["pythoncan_floor_plain"]  # the old tree sent plain can.Message objects
-        out["before_overhead_ratio"] = (out["before_sil_bus"] - out["before_sil_nobus"]) / plain
+        # against the floor of the messages the old tree sends (plain can.Message before WireMessage)
+        floor = out["pythoncan_floor" if sends_wire_messages(trees["before"]) else "pythoncan_floor_plain"]
+        out["before_overhead_ratio"] = (out["before_sil_bus"] - out["before_sil_nobus"]) / floor
     return out
+
+
+def sends_wire_messages(tree: Path) -> bool:
+    """Whether the bench of ``tree`` hands python-can its ``WireMessage`` (a direct deep copy)
+    rather than plain ``can.Message`` objects, whose floor is higher."""
+    try:
+        return "class WireMessage" in (tree / "ecu_emulator" / "canbus" / "vtime.py").read_text()
+    except OSError:
+        return False
 
 
 def median_us(f: Callable[[], object], number: int, repeat: int = 7) -> float:
@@ -485,6 +495,7 @@ def main() -> None:
             if old is not None:
                 old_runs.append(run_loops(old, a.duration))
         trees = {"now": ROOT} | ({"before": old} if old is not None else {})
+        old_wire = old is not None and sends_wire_messages(old)  # (read before the work tree goes)
         counted = callgrind_figures(trees, new_runs[0]["sil_frames_per_period"]) if a.callgrind else None
     finally:
         if old is not None:
@@ -537,8 +548,9 @@ def main() -> None:
     if old_runs:
         before = {k: med(old_runs, k) for k in loops}
         res["before"] = {"commit": a.before, **{f"us_per_period_{k}": v for k, v in before.items()}}
-        # the old tree sent plain can.Message objects: its floor is theirs
-        res["before"]["overhead_ratio"] = (before["sil_bus"] - before["sil_nobus"]) / floor_plain
+        # against the floor of the messages the old tree sends
+        old_floor = floor if old_wire else floor_plain
+        res["before"]["overhead_ratio"] = (before["sil_bus"] - before["sil_nobus"]) / old_floor
         res["speedup"] = {k: before[k] / new[k] for k in loops}
         # per loop: the MIL's filter coefficients moved in the last bits with ecu.matexp (7b00a17)
         res["same_metrics"] = {
