@@ -17,16 +17,15 @@ compiler, no headers, a read-only checkout) the bench keeps the Python scheduler
 from __future__ import annotations
 
 import hashlib
-import importlib.util
 import os
 import shlex
 import subprocess
 import sys
 import sysconfig
-from collections.abc import Iterator
-from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
+
+from ecu_emulator.hostbuild import compiler_cause, file_lock, load_extension
 
 SOURCE = Path(__file__).with_name("csched.c")
 BUILD_DIR = Path(__file__).resolve().parents[2] / "build" / "csched"
@@ -62,30 +61,6 @@ def _digest(source: bytes) -> str:
     return h.hexdigest()
 
 
-@contextmanager
-def _lock(build_dir: Path) -> Iterator[None]:
-    """Serialize builds across processes (pytest-xdist workers) where flock exists."""
-    build_dir.mkdir(parents=True, exist_ok=True)
-    with (build_dir / ".lock").open("w") as fh:
-        try:
-            import fcntl
-        except ImportError:  # pragma: no cover - non-POSIX
-            yield
-            return
-        fcntl.flock(fh.fileno(), fcntl.LOCK_EX)
-        try:
-            yield
-        finally:
-            fcntl.flock(fh.fileno(), fcntl.LOCK_UN)
-
-
-def _cause(text: str) -> str:
-    """The compiler's first error, else its last line."""
-    lines = [ln.strip() for ln in text.splitlines() if ln.strip()]
-    first = [ln for ln in lines if ": error:" in ln or "fatal error" in ln]
-    return (first[:1] or lines[-1:] or ["no output"])[0][:300]
-
-
 def build(source: Path = SOURCE, build_dir: Path = BUILD_DIR) -> Path:
     """The extension module compiled from ``source``, built if it is not there yet.
 
@@ -108,7 +83,7 @@ def build(source: Path = SOURCE, build_dir: Path = BUILD_DIR) -> Path:
     if not (include / "Python.h").is_file():
         raise SchedulerBuildError(f"no Python.h in {include} (Debian: apt-get install python3-dev)")
     try:
-        with _lock(build_dir):
+        with file_lock(build_dir / ".lock"):
             if target.exists():  # built by another process meanwhile
                 return target
             target.parent.mkdir(parents=True, exist_ok=True)
@@ -123,7 +98,7 @@ def build(source: Path = SOURCE, build_dir: Path = BUILD_DIR) -> Path:
             src.unlink(missing_ok=True)
             if proc.returncode != 0:
                 tmp.unlink(missing_ok=True)
-                cause = _cause(proc.stderr + proc.stdout).replace(src.name, source.name)
+                cause = compiler_cause(proc.stderr + proc.stdout).replace(src.name, source.name)
                 raise SchedulerBuildError(f"compiling {source.name} failed: {cause}")
             os.replace(tmp, target)
     except OSError as exc:  # a read-only checkout, a full disk
@@ -136,15 +111,7 @@ def load_module(path: Path) -> Any:
 
     @raise SchedulerBuildError if it cannot be imported (a broken or foreign file in the cache)
     """
-    spec = importlib.util.spec_from_file_location(MODULE, path)
-    if spec is None or spec.loader is None:
-        raise SchedulerBuildError(f"{path} is not an extension module")
-    mod = importlib.util.module_from_spec(spec)
-    try:
-        spec.loader.exec_module(mod)
-    except ImportError as exc:
-        raise SchedulerBuildError(f"cannot import {path.name}: {exc}") from None
-    return mod
+    return load_extension(MODULE, path, SchedulerBuildError)
 
 
 _loaded: dict[Path, Any] = {}

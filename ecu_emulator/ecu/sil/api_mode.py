@@ -19,7 +19,6 @@ Building needs Python's C headers and setuptools; where they are missing the loa
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import os
 import shutil
@@ -30,6 +29,7 @@ from pathlib import Path
 from typing import Any
 
 from ecu_emulator.ecu.sil.build import build_lock
+from ecu_emulator.hostbuild import compiler_cause, load_extension
 
 # the child: cffi's set_source + compile, nothing of the project imported
 _CHILD = r"""
@@ -62,13 +62,6 @@ def library_name(digest: str) -> str:
     """The file name of a bound copy of the library (each build its own: dlopen of a path already
     loaded returns the old image)."""
     return f"libaseha_fw-{digest[:16]}.so"
-
-
-def _cause(text: str) -> str:
-    """The compiler's first error (``x.c:1:2: error: ...``, a missing Python.h), else the last line."""
-    lines = [ln.strip() for ln in text.splitlines() if ln.strip()]
-    first = [ln for ln in lines if ": error:" in ln or "fatal error" in ln]
-    return (first[:1] or lines[-1:] or ["no output"])[0][:300]
 
 
 def build_api_module(
@@ -120,7 +113,7 @@ def build_api_module(
             raise ApiBuildError(f"cannot run {sys.executable}: {exc}") from exc
         if proc.returncode != 0:
             shutil.rmtree(out_dir, ignore_errors=True)  # nothing half-built stays in the cache
-            raise ApiBuildError(f"compiling the cffi wrapper failed: {_cause(proc.stderr + proc.stdout)}")
+            raise ApiBuildError(f"compiling the cffi wrapper failed: {compiler_cause(proc.stderr + proc.stdout)}")
         built = Path(proc.stdout.strip().splitlines()[-1])
         os.replace(built, target)
         shutil.rmtree(tmp, ignore_errors=True)
@@ -132,13 +125,5 @@ def load_api_module(path: Path, digest: str) -> tuple[Any, Any]:
 
     @raise ApiBuildError if it cannot be imported (a broken or foreign file in the cache)
     """
-    name = module_name(digest)
-    spec = importlib.util.spec_from_file_location(name, path)
-    if spec is None or spec.loader is None:
-        raise ApiBuildError(f"{path} is not an extension module")
-    mod = importlib.util.module_from_spec(spec)
-    try:
-        spec.loader.exec_module(mod)
-    except ImportError as exc:
-        raise ApiBuildError(f"cannot import {path.name}: {exc}") from exc
+    mod = load_extension(module_name(digest), path, ApiBuildError)
     return mod.ffi, mod.lib

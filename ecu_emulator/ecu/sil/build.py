@@ -18,8 +18,10 @@ import os
 import shutil
 import subprocess
 import threading
-from collections.abc import Iterator, Sequence
+from collections.abc import Sequence
 from pathlib import Path
+
+from ecu_emulator.hostbuild import file_lock
 
 ROOT = Path(__file__).resolve().parents[3]
 FIRMWARE_DIR = ROOT / "firmware"
@@ -88,22 +90,9 @@ def _newest_input_mtime(firmware_dir: Path) -> float:
     return max(p.stat().st_mtime for p in paths if p.exists())
 
 
-@contextlib.contextmanager
-def build_lock(firmware_dir: Path) -> Iterator[None]:
+def build_lock(firmware_dir: Path) -> contextlib.AbstractContextManager[None]:
     """Serialize builds across processes (e.g. pytest-xdist workers) where flock exists."""
-    lock_path = firmware_dir / "build" / ".host-build.lock"
-    lock_path.parent.mkdir(parents=True, exist_ok=True)
-    with lock_path.open("w") as fh:
-        try:
-            import fcntl
-        except ImportError:  # pragma: no cover - non-POSIX
-            yield
-            return
-        fcntl.flock(fh.fileno(), fcntl.LOCK_EX)
-        try:
-            yield
-        finally:
-            fcntl.flock(fh.fileno(), fcntl.LOCK_UN)
+    return file_lock(firmware_dir / "build" / ".host-build.lock")
 
 
 def build_host_library(force: bool = False, firmware_dir: Path = FIRMWARE_DIR) -> Path:
