@@ -1,7 +1,8 @@
 """The bench's event scheduler in C (``csched.c``): ``vtime.Scheduler``'s methods and order of
-events, as a Python extension type, for the bench's virtual time (``vtime.new_scheduler``); and
-on it the hot part of ``vtime.CanMedium`` (``MediumCore``: transmit, arbitration, the end of a
-frame with one receiving port), which the medium takes whenever its scheduler is the C one.
+events, as a Python extension type, for the bench's virtual time (``vtime.new_scheduler``); on
+it, ``vtime.Timer``'s twin (``Timer``, ``vtime.new_timer``) and the hot part of
+``vtime.CanMedium`` (``MediumCore``: transmit, arbitration, the end of a frame with one receiving
+port), which the medium takes whenever its scheduler is the C one.
 
 It only makes the bench faster: the events run in the same order as with the Python reference
 (tests/test_csched.py drives both with the same random programs, and the pinned reference runs of
