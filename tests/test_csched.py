@@ -153,14 +153,18 @@ def test_an_action_that_raises_leaves_both_alike() -> None:
 
 def test_c_refuses_what_is_not_an_int64() -> None:
     sched = c_scheduler_type()()
+    ran: list[int] = []
     with pytest.raises(TypeError):
-        sched.at(1.5, print)  # the reference's heap would take a float time; the bench's are ints
+        sched.at(1.5, ran.append)  # the reference's heap would take a float time; the bench's are ints
     with pytest.raises(OverflowError):
-        sched.at(2**63, print)
+        sched.at(2**63, ran.append)
     with pytest.raises(TypeError):
         sched.at(1)
-    sched.run_until(0)  # nothing was queued by the refused calls
-    assert sched.now_us == 0
+    with pytest.raises(TypeError):
+        sched.at_reserved(2, ran.append, 2.0, sched.reserve())
+    sched.at(3, ran.append)
+    sched.run_until(2**62)
+    assert ran == [3]  # the refused calls queued nothing
 
 
 def test_a_cycle_through_the_c_scheduler_is_collected() -> None:

@@ -158,11 +158,8 @@ def run_over_bus(
         row[ACC], row[D_EXT] = d_ext_of(t, s, u, rate)
 
     def on_sample(t_us: int, m: Measurement, u: float) -> None:
-        if unsettled:  # settle(), inline: once per period
-            row, t0_us, t0, s0, u0 = unsettled.pop()
-            sr = pnode.sample_rate
-            rate = sr[2] if sr is not None and sr[0] == t0_us and sr[1] is u0 else plant.rhs(t0, s0, u0)
-            row[ACC], row[D_EXT] = d_ext_of(t0, s0, u0, rate)
+        if unsettled:
+            settle()
         t = t_us * 1e-6
         s = plant.s
         r = reference(sc, t)  # the ECU asks for it next (ref_at): computed once

@@ -392,6 +392,32 @@ static int time_prio_args(PyObject *const *args, Py_ssize_t nargs, const char *n
 }
 
 /**
+ * @brief Whether an event queued now at (t_us, prio) would be the next to run within the current
+ *        run_until: t_us not beyond its end, no after-instant action pending, and nothing queued
+ *        before (t_us, prio) (an event at t_us with the same priority was queued first).
+ * @return 1 or 0
+ *
+ * Scaling and overflow behaviour: comparisons only.
+ */
+static int sched_next_is(const csched_t *s, int64_t t_us, int64_t prio)
+{
+    return (t_us <= s->limit_us) && (s->after == NULL)
+           && ((s->n == 0) || (s->heap[0].t_us > t_us)
+               || ((s->heap[0].t_us == t_us) && (s->heap[0].prio > prio)));
+}
+
+/**
+ * @brief Whether no event is queued for t_us with priority prio or lower.
+ * @return 1 or 0
+ *
+ * Scaling and overflow behaviour: comparisons only.
+ */
+static int sched_nothing_due(const csched_t *s, int64_t t_us, int64_t prio)
+{
+    return (s->n == 0) || (s->heap[0].t_us > t_us) || (s->heap[0].prio > prio);
+}
+
+/**
  * @brief next_is(t_us, prio): an event queued now at (t_us, prio) would be the next to run within
  *        the current run_until (see vtime.Scheduler.next_is).
  * @return True or False, or NULL with TypeError set
@@ -406,10 +432,7 @@ static PyObject *csched_next_is(csched_t *s, PyObject *const *args, Py_ssize_t n
     {
         return NULL;
     }
-    int next = (t_us <= s->limit_us) && (s->after == NULL)
-               && ((s->n == 0) || (s->heap[0].t_us > t_us)
-                   || ((s->heap[0].t_us == t_us) && (s->heap[0].prio > prio)));
-    return PyBool_FromLong(next);
+    return PyBool_FromLong(sched_next_is(s, t_us, prio));
 }
 
 /**
@@ -426,8 +449,7 @@ static PyObject *csched_nothing_due(csched_t *s, PyObject *const *args, Py_ssize
     {
         return NULL;
     }
-    int none = (s->n == 0) || (s->heap[0].t_us > t_us) || (s->heap[0].prio > prio);
-    return PyBool_FromLong(none);
+    return PyBool_FromLong(sched_nothing_due(s, t_us, prio));
 }
 
 static PyObject *csched_get_now(csched_t *s, void *closure)
@@ -1196,10 +1218,7 @@ static PyObject *cmedium_arbitrate(cmedium_t *m, PyObject *arg)
     int64_t end = (m->timing == CMEDIUM_TIMING_IDEAL) ? t_us
                                                       : (t_us + ((bits * 1000000) / m->bitrate));
     csched_t *s = m->sched;
-    int next = (end <= s->limit_us) && (s->after == NULL)
-               && ((s->n == 0) || (s->heap[0].t_us > end)
-                   || ((s->heap[0].t_us == end) && (s->heap[0].prio > CMEDIUM_PRIO_BUS)));
-    if (next)
+    if (sched_next_is(s, end, CMEDIUM_PRIO_BUS))
     {
         s->now_us = end;
         return end_of_frame(m, end);
@@ -1359,10 +1378,7 @@ static int pair_trip(cmedium_t *m, const cmedium_sender_t *e, int64_t t_us, int6
     int rc = -1;
     if (ours == 1)
     {
-        csched_t *s = m->sched;
-        int nothing_due = (s->n == 0) || (s->heap[0].t_us > t_us)
-                          || (s->heap[0].prio > CMEDIUM_PRIO_DELIVER);
-        if (e->rx_plain && nothing_due)
+        if (e->rx_plain && sched_nothing_due(m->sched, t_us, CMEDIUM_PRIO_DELIVER))
         {
             PyObject *hargs[3] = {t, got, sof};
             r = PyObject_Vectorcall(e->handler, hargs, 3, NULL);

@@ -118,21 +118,25 @@ def load_module(path: Path) -> Any:
 _loaded: dict[Path, Any] = {}
 
 
+def _module_of(sched: object) -> Any:
+    """The loaded C module whose ``Scheduler`` ``sched`` is, else None."""
+    for mod in _loaded.values():
+        if type(sched) is mod.Scheduler:
+            return mod
+    return None
+
+
 def medium_core_type(sched: object) -> Any:
     """The C ``MediumCore`` type when ``sched`` is a C scheduler (whose module defines both),
     else None (the medium stays in Python)."""
-    for mod in _loaded.values():
-        if type(sched) is mod.Scheduler:
-            return mod.MediumCore
-    return None
+    mod = _module_of(sched)
+    return None if mod is None else mod.MediumCore
 
 
 def timer_type(sched: object) -> Any:
     """The C ``Timer`` type when ``sched`` is a C scheduler, else None."""
-    for mod in _loaded.values():
-        if type(sched) is mod.Scheduler:
-            return mod.Timer
-    return None
+    mod = _module_of(sched)
+    return None if mod is None else mod.Timer
 
 
 def scheduler_type() -> Any:

@@ -79,7 +79,6 @@ class CCanLayer:
         self._out = self.ffi.new("uint8_t[8]")
         self._out_bytes = self.ffi.buffer(self._out)  # [:] is bytes, 5 times faster than bytes(cdata)
         self._latest: Sample | None = None
-        self._mailbox = self.ecu.mailbox
         self._read_mailbox = struct_reader(
             self.ffi,
             self.ffi.addressof(self.ecu, "mailbox"),
