@@ -1,4 +1,4 @@
-"""``can_layer.struct_reader``: the SIL CAN layer reads the mailbox's fields in one
+"""``ffi.struct_reader``: the SIL CAN layer reads the mailbox's fields in one
 ``struct.unpack_from`` of its memory; it gives what cffi's attribute reads give, field for field,
 for random contents (signs, the extremes of each type), in any order of the names asked for."""
 
@@ -8,7 +8,7 @@ import random
 
 from conftest import host_firmware
 
-from ecu_emulator.ecu.sil.can_layer import struct_reader
+from ecu_emulator.ecu.sil.ffi import struct_reader
 
 NAMES = ("x_l_raw", "p_p_raw", "p_r_raw", "rx_time_us", "seq", "counter", "lost", "valid", "cmd_counter", "cmd_age_raw")
 

@@ -8,14 +8,9 @@ Raw units at this boundary are the DBC's (x_L 0.2 um, pressures 400 Pa, u 1 nA, 
 
 from __future__ import annotations
 
-import functools
-import struct
-from collections.abc import Callable
-from typing import Any
-
 from ecu_emulator.canbus import codec
 from ecu_emulator.ecu.interface import RxCounters, Sample
-from ecu_emulator.ecu.sil.ffi import Firmware, load_firmware
+from ecu_emulator.ecu.sil.ffi import Firmware, load_firmware, struct_reader
 from plant_sim.sensors import Measurement
 
 ACCEPTED = 0
@@ -31,33 +26,6 @@ U32 = 1 << 32
 I32_MAX = 2**31 - 1
 I32_MIN = -(2**31)
 _COUNTER_FIELDS = RxCounters.field_names()
-
-
-_CODES = {"int8_t": "b", "uint8_t": "B", "int16_t": "h", "uint16_t": "H", "int32_t": "i", "uint32_t": "I"}
-
-
-def struct_reader(ffi: Any, cdata: Any, names: tuple[str, ...]) -> Callable[[], tuple[int, ...]]:
-    """A function giving the integer fields ``names`` of the struct ``cdata`` points to, in that
-    order, read in one ``struct.unpack_from`` of its memory (one call instead of a cffi attribute
-    read per field). The layout is cffi's (offsets and types from the cdef, which the loader checks
-    against the library's struct sizes), in native byte order."""
-    fields = dict(ffi.typeof(cdata).item.fields)
-    order = sorted(names, key=lambda n: fields[n].offset)
-    fmt, at = "=", 0
-    for n in order:
-        f = fields[n]
-        fmt += "x" * (f.offset - at) + _CODES[f.type.cname]
-        at = f.offset + ffi.sizeof(f.type)
-    unpack, buf = struct.Struct(fmt).unpack_from, ffi.buffer(cdata)
-    where = [order.index(n) for n in names]
-    if where == list(range(len(names))):
-        return functools.partial(unpack, buf)
-
-    def reordered() -> tuple[int, ...]:
-        vals = unpack(buf)
-        return tuple(vals[j] for j in where)
-
-    return reordered
 
 
 def _raw(v: float, q: float) -> int:

@@ -25,12 +25,15 @@ own copy, because ``dlopen`` of a path already loaded returns the old image.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import os
 import re
 import shutil
+import struct
 import tempfile
 import threading
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -51,7 +54,7 @@ TASK_HEADERS = (
 E2E_HEADERS = ("e2e_p02.h",)
 CAN_HEADERS = ("e2e_p02.h", "ecu_can.h")
 # host-only helpers of the bench (firmware/host: frame length, the plant's side of the codec)
-HOST_HEADERS = ("bench_can.h", "bench_plant.h", "bench_ecu.h")
+HOST_HEADERS = ("bench_can.h", "bench_plant.h", "bench_ecu.h", "bench_ecu_node.h")
 # struct sizes the library reports through ecu_abi_size(index), in this order
 ABI_STRUCTS = (
     "aseha_config_t",
@@ -220,3 +223,30 @@ def load_firmware(firmware_dir: Path = FIRMWARE_DIR, mode: str | None = None) ->
         fw = Firmware(ffi, lib, macros, copy, digest, kind, note)
         _loaded[(digest, asked)] = fw
         return fw
+
+
+_CODES = {"int8_t": "b", "uint8_t": "B", "int16_t": "h", "uint16_t": "H", "int32_t": "i", "uint32_t": "I"}
+
+
+def struct_reader(ffi: Any, cdata: Any, names: tuple[str, ...]) -> Callable[[], tuple[int, ...]]:
+    """A function giving the integer fields ``names`` of the struct ``cdata`` points to, in that
+    order, read in one ``struct.unpack_from`` of its memory (one call instead of a cffi attribute
+    read per field). The layout is cffi's (offsets and types from the cdef, which the loader checks
+    against the library's struct sizes), in native byte order."""
+    fields = dict(ffi.typeof(cdata).item.fields)
+    order = sorted(names, key=lambda n: fields[n].offset)
+    fmt, at = "=", 0
+    for n in order:
+        f = fields[n]
+        fmt += "x" * (f.offset - at) + _CODES[f.type.cname]
+        at = f.offset + ffi.sizeof(f.type)
+    unpack, buf = struct.Struct(fmt).unpack_from, ffi.buffer(cdata)
+    where = [order.index(n) for n in names]
+    if where == list(range(len(names))):
+        return functools.partial(unpack, buf)
+
+    def reordered() -> tuple[int, ...]:
+        vals = unpack(buf)
+        return tuple(vals[j] for j in where)
+
+    return reordered

@@ -21,12 +21,14 @@ ABLF (CNISMC has no firmware implementation: run it with the MIL backend).
 
 from __future__ import annotations
 
+import functools
 import math
+import struct
 from typing import Any
 
 from ecu_emulator.config import ParamSet
 from ecu_emulator.ecu.interface import EcuOutput, Reference, TaskInput
-from ecu_emulator.ecu.sil.ffi import Firmware, load_firmware
+from ecu_emulator.ecu.sil.ffi import Firmware, load_firmware, struct_reader
 from ecu_emulator.ecu.sil.fw_config import CONTROLLERS, LAWS, build_config
 from plant_sim.params import PlantParams
 
@@ -118,6 +120,9 @@ class SilEcu:
         self.out = ffi.new("ecu_out_t *")
         self._z0 = ffi.new("int32_t[4]")
         self._o: Any = ffi.new("double[]", self.fw.macros["BENCH_ECU_O_N"])  # SI outputs of a release
+        n_o = self.fw.macros["BENCH_ECU_O_N"]
+        self._read_o = functools.partial(struct.Struct(f"={n_o}d").unpack_from, ffi.buffer(self._o))
+        self._read_out = struct_reader(ffi, self.out, ("mode", "horizon_us", "flags"))
         self.fw.lib.ecu_init(self.ecu, self.cfg)
 
     def reset(self, z0: tuple[float, float, float, float]) -> None:
@@ -194,8 +199,14 @@ class SilEcu:
             ea,
             o,
         )
-        out = self.out
-        flags = out.flags
+        return self.result()
+
+    def result(self) -> EcuOutput:
+        """The ``EcuOutput`` of the last ``bench_ecu_step_si`` (its SI doubles and the mode, flags
+        and horizon it left in ``ecu_out_t``), whoever called it: ``task``, or the bench's C path
+        of the ECU node (``bench/ecu_node_c.py``). Both read in one unpack each."""
+        o = self._read_o()
+        mode, horizon, flags = self._read_out()
         # positional, in EcuOutput's field order: u, k, xi1, clamped, saturated, z, w, w_d, P_L, mode, horizon
         return EcuOutput(
             o[0],
@@ -203,12 +214,12 @@ class SilEcu:
             o[2],
             bool(flags & FLAG_BARRIER),
             bool(flags & FLAG_U_SAT),
-            (o[3], o[4], o[5], o[6]),
+            o[3:7],
             o[7],
             o[8],
             o[9],
-            int(out.mode),
-            int(out.horizon_us),
+            mode,
+            horizon,
         )
 
     def output(self) -> EcuOutput:
