@@ -46,11 +46,15 @@ class CCanLayer:
             raise RuntimeError("ecu_can_t layout of the cdef does not match the library")
         self._out = self.ffi.new("uint8_t[8]")
         self._out_bytes = self.ffi.buffer(self._out)  # [:] is bytes, 5 times faster than bytes(cdata)
-        self._latest: Sample | None = None
+        # the arrival of the mailbox's sample: set with each accepted frame, by rx or by a caller
+        # that passes frames to ecu_can_rx itself (the bench's C path of the ECU node)
+        self.arrival_us = 0
+        self._latest: Sample | None = None  # the mailbox as a Sample, built for _latest_seq
+        self._latest_seq = 0
         self._read_mailbox = struct_reader(
             self.ffi,
             self.ffi.addressof(self.ecu, "mailbox"),
-            ("x_l_raw", "p_p_raw", "p_r_raw", "counter", "cmd_counter", "cmd_age_raw"),
+            ("x_l_raw", "p_p_raw", "p_r_raw", "counter", "cmd_counter", "cmd_age_raw", "seq", "valid"),
         )
 
     @property
@@ -63,20 +67,25 @@ class CCanLayer:
         buf = data if n == 8 else (data + bytes(8))[:8]  # the C reads 8 bytes (checks the DLC first)
         if self.lib.ecu_can_rx(self.ecu, frame_id, n & 0xFF, buf, t_us % U32) != ACCEPTED:
             return None
-        # the sample the C accepted, in the DBC's raw units
-        x, pp, pr, counter, cmd_counter, age = self._read_mailbox()
-        age_us = None if age >= codec.CMD_AGE_UNKNOWN else int(age * Q_CMD_AGE)  # codec.cmd_age_us, inline
-        self._latest = s = Sample(Measurement(x * Q_X, pp * Q_P, pr * Q_P), counter, t_us, cmd_counter, age_us)
-        return s
+        self.arrival_us = t_us
+        return self.latest()
 
     def latest(self) -> Sample | None:
+        """The mailbox's sample in SI (None before the first), arrived at ``arrival_us``; built
+        once per accepted sample (the mailbox's ``seq`` changes with each)."""
+        x, pp, pr, counter, cmd_counter, age, seq, valid = self._read_mailbox()
+        if not valid:
+            return None
+        if seq != self._latest_seq or self._latest is None:
+            age_us = None if age >= codec.CMD_AGE_UNKNOWN else int(age * Q_CMD_AGE)  # codec.cmd_age_us, inline
+            m = Measurement(x * Q_X, pp * Q_P, pr * Q_P)
+            self._latest = Sample(m, counter, self.arrival_us, cmd_counter, age_us)
+            self._latest_seq = seq
         return self._latest
 
     def release(self, t_us: int) -> Sample | None:
         self.lib.ecu_can_note_release(self.ecu, t_us % U32)
-        # the mailbox is valid from its first accepted sample on (ecu_can.c sets valid only
-        # then and never clears it), which is when rx set _latest: no read of the field
-        return self._latest
+        return self.latest()
 
     def pack_valve(self, u_A: float, mode: int, sensor_counter: int | None = None) -> bytes:
         u_nA = round(u_A * 1e9)  # saturated to int32 (comparisons: cheaper than min/max calls)
