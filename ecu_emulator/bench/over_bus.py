@@ -34,6 +34,7 @@ from ecu_emulator.bench.foreign_node import ForeignNode
 from ecu_emulator.bench.plant_c import make_plant, make_true_d_ext
 from ecu_emulator.bench.plant_codec import CPlantCodec
 from ecu_emulator.bench.plant_node import HOLD_US, PlantNode
+from ecu_emulator.bench.slot_reference import SlotReference
 from ecu_emulator.bench.trace_rows import ACC, D_EXT, new_row, set_ecu, to_trace
 from ecu_emulator.canbus import codec
 from ecu_emulator.canbus.buslog import log_path, open_writer
@@ -41,7 +42,7 @@ from ecu_emulator.canbus.faults import FaultConfigError, FaultModel, FaultPipeli
 from ecu_emulator.canbus.vtime import CanMedium, new_scheduler
 from ecu_emulator.config import ParamSet
 from ecu_emulator.ecu.factory import make_can_layer, make_ecu
-from ecu_emulator.ecu.interface import EcuOutput, Reference
+from ecu_emulator.ecu.interface import EcuOutput
 from ecu_emulator.options import LogFormat, Release, Timing
 from ecu_emulator.report.metrics import compute, mode_summary
 from ecu_emulator.scenario import Scenario, ScenarioError
@@ -135,15 +136,8 @@ def run_over_bus(
     rows: list[list[float]] = []
     row_of_sample: dict[int, int] = {}
 
-    ref_memo: list[tuple[float, Reference]] = [(math.nan, reference(sc, 0.0))]
-
-    def ref_at(t: float) -> Reference:
-        """The reference at t; the ECU asks for the one of the sample just taken: computed once."""
-        t0, r = ref_memo[0]
-        if t != t0:
-            r = reference(sc, t)
-            ref_memo[0] = (t, r)
-        return r
+    # the reference at each sampling instant, computed once: the rows' x_d and the ECU's releases
+    refs = SlotReference(lambda t: reference(sc, t), o.plant_phase_us, T_us)
 
     # The plant's rate at a sample (the trace's acceleration and d_ext) is the first stage of the
     # next advance from it when that advance integrates the same command (``PlantNode.sample_rate``:
@@ -162,10 +156,8 @@ def run_over_bus(
             settle()
         t = t_us * 1e-6
         s = plant.s
-        r = reference(sc, t)  # the ECU asks for it next (ref_at): computed once
-        ref_memo[0] = (t, r)
         row_of_sample[t_us] = len(rows)
-        row = new_row(t, s, math.nan, r.x, u, math.nan)
+        row = new_row(t, s, math.nan, refs.at((t_us - o.plant_phase_us) // T_us).x, u, math.nan)
         rows.append(row)
         unsettled.append((row, t_us, t, s, u))
         if progress is not None and len(rows) % 200 == 0:
@@ -200,7 +192,7 @@ def run_over_bus(
         sched,
         medium,
         algo,
-        ref_at,
+        refs,
         o.release,
         T_us,
         o.plant_phase_us + o.ecu_phase_us,

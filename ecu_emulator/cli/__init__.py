@@ -9,6 +9,7 @@ import sys
 from collections.abc import Sequence
 from typing import NoReturn
 
+from ecu_emulator.bench.ecu_node_c import NodePathError
 from ecu_emulator.canbus.buslog import LogReadError
 from ecu_emulator.canbus.csched import SchedulerBuildError
 from ecu_emulator.canbus.faults import FaultConfigError
@@ -56,6 +57,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         GridError,
         FaultConfigError,
         SchedulerBuildError,
+        NodePathError,
     ) as exc:
         print(f"aseha: error: {exc}", file=sys.stderr)
         return 2
