@@ -23,7 +23,8 @@ from dataclasses import dataclass, field
 
 import can
 
-from ecu_emulator.bench.plant_codec import PlantCodec, PyPlantCodec
+from ecu_emulator.bench.plant_codec import Command, PlantCodec, PyPlantCodec
+from ecu_emulator.bench.plant_node_c import plant_c_path
 from ecu_emulator.canbus import codec
 from ecu_emulator.canbus.medium import Medium
 from ecu_emulator.canbus.vtime import PRIO_TASK, EventScheduler
@@ -95,6 +96,8 @@ class PlantNode:
         self._sampled_us = -1  # the last sampling instant
         # advance length (us) -> (dt in s, RK4 steps); at most period_us entries: a sample each period
         self._steps: dict[int, tuple[float, int]] = {}
+        # the usual ValveCommand's check and advance in C (bench/plant_node_c.py), where it applies
+        self._c = plant_c_path(plant, self.codec)
         medium.attach(NAME, self.on_frame)
         sched.at(phase_us, self._sample)
 
@@ -104,14 +107,19 @@ class PlantNode:
             return
         steps = self._steps.get(t_us - start)  # (dt in s, RK4 steps) of this length, computed once
         if steps is None:
-            dt = (t_us - start) * 1e-6
-            n = math.ceil(dt / self.max_step_s - 1e-9)
-            steps = self._steps[t_us - start] = (dt, n if n >= 1 else 1)
+            steps = self._steps_of(t_us - start)
         self.plant.advance(self.u, *steps)
         if start == self._sampled_us:  # the first advance from a sample: its first stage is the rate there
             self.sample_rate = (start, self.u, self.plant.start_rate)
         self.plant.t = t_us * 1e-6
         self.t_us = t_us
+
+    def _steps_of(self, length_us: int) -> tuple[float, int]:
+        """(dt in s, RK4 steps) of an advance of ``length_us``, kept for the next one."""
+        dt = length_us * 1e-6
+        n = math.ceil(dt / self.max_step_s - 1e-9)
+        steps = self._steps[length_us] = (dt, n if n >= 1 else 1)
+        return steps
 
     def _sample(self, t_us: int) -> None:
         self.advance_to(t_us)
@@ -133,12 +141,30 @@ class PlantNode:
             return  # status frames are for other listeners
         c = self.counters
         c.rx += 1
-        f = self.codec.decode_command(fid, bytes(msg.data))
-        if not isinstance(f, tuple):  # refused: the record says why
-            c.rejected_by[f.status] += 1
-            return
+        data = bytes(msg.data)
+        start = self.t_us
+        cp = self._c
+        if cp is not None and fid == _VALVE_ID and t_us > start:
+            # the C path: the frame checked and the plant advanced to t_us in one call, or None
+            steps = self._steps.get(t_us - start)
+            if steps is None:
+                steps = self._steps_of(t_us - start)
+            f: Command | None = cp.command(data, self.u, steps[0] / steps[1], steps[1], t_us)
+            if f is not None:  # advance_to's end, its twin
+                if start == self._sampled_us:
+                    self.sample_rate = (start, self.u, self.plant.start_rate)
+                self.plant.t = t_us * 1e-6
+                self.t_us = t_us
+        else:
+            f = None
+        if f is None:
+            d = self.codec.decode_command(fid, data)
+            if not isinstance(d, tuple):  # refused: the record says why
+                c.rejected_by[d.status] += 1
+                return
+            f = d
+            self.advance_to(t_us)
         u, mode, sensor_counter, lost = f
-        self.advance_to(t_us)
         if mode in _APPLY_MODES:
             self.u = u if self.quantize_command is None else self.quantize_command(u)
         else:

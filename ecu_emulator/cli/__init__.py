@@ -10,6 +10,7 @@ from collections.abc import Sequence
 from typing import NoReturn
 
 from ecu_emulator.bench.ecu_node_c import NodePathError
+from ecu_emulator.bench.plant_node_c import PlantPathError
 from ecu_emulator.canbus.buslog import LogReadError
 from ecu_emulator.canbus.csched import SchedulerBuildError
 from ecu_emulator.canbus.faults import FaultConfigError
@@ -58,6 +59,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         FaultConfigError,
         SchedulerBuildError,
         NodePathError,
+        PlantPathError,
     ) as exc:
         print(f"aseha: error: {exc}", file=sys.stderr)
         return 2

@@ -54,7 +54,7 @@ TASK_HEADERS = (
 E2E_HEADERS = ("e2e_p02.h",)
 CAN_HEADERS = ("e2e_p02.h", "ecu_can.h")
 # host-only helpers of the bench (firmware/host: frame length, the plant's side of the codec)
-HOST_HEADERS = ("bench_can.h", "bench_plant.h", "bench_ecu.h", "bench_ecu_node.h")
+HOST_HEADERS = ("bench_can.h", "bench_plant.h", "bench_plant_node.h", "bench_ecu.h", "bench_ecu_node.h")
 # struct sizes the library reports through ecu_abi_size(index), in this order
 ABI_STRUCTS = (
     "aseha_config_t",
