@@ -337,8 +337,9 @@ def medium_only_run(periods: int, status_every: int = 10) -> float:
     return wall
 
 
-def parts_us(frames_per_period: float, actuation_us: float) -> dict[str, float]:
-    """Each part of one SIL period over the bus, timed alone (this tree)."""
+def parts_us(frames_per_period: float, actuation_us: float, c_path: bool = True) -> dict[str, float]:
+    """Each part of one SIL period over the bus, timed alone (this tree). ``c_path``: the bench's
+    ECU node takes its C path (then its CAN layer's part is that call's beyond the task's)."""
     from ecu_emulator.bench import host_c
     from ecu_emulator.bench.common import initial_state, reference
     from ecu_emulator.bench.plant_c import make_plant, make_true_d_ext
@@ -401,6 +402,25 @@ def parts_us(frames_per_period: float, actuation_us: float) -> dict[str, float]:
         algo.task(TaskInput(k, ref, k * 1000 + 470, meas, None))
 
     out = algo.task(TaskInput(1, ref, 1470, meas, None))
+    # the ECU node's C path (rx, release, task, ValveCommand in one call, and its EcuOutput): on a
+    # task and a CAN layer of its own, fed a sample per slot as the bench feeds it
+    from ecu_emulator.bench.ecu_node_c import CNodePath
+    from ecu_emulator.bench.slot_reference import SlotReference
+
+    c_algo, c_layer = SilEcu(DEFAULT, "PABESO", "DBLF-CFBC", fw=fw), CCanLayer(fw=fw)
+    c_algo.reset((s0[0], ref.v, ref.a, 0.0))
+    path = CNodePath(c_layer, c_algo, SlotReference(lambda t: reference(sc, t), 0, 1000, chunk=1 << 16))
+    path.move_window(0)
+    slot = [0]
+
+    def ecu_c_path() -> None:
+        k = slot[0] = slot[0] + 1
+        rx = path.rx(*path.args, 0x110, sensors[k % 16], k * 1000 + 470, k - 1, 1, path.o, path.frame)
+        if rx != k:
+            raise RuntimeError(f"the C path did not release slot {k}: {rx}")
+        path.result()
+        path.frame_bytes[:]
+
     d_ext_of = make_true_d_ext(fw, plant, ThirdOrderModel(PlantParams()))
     rows: list[list[float]] = []
 
@@ -420,14 +440,16 @@ def parts_us(frames_per_period: float, actuation_us: float) -> dict[str, float]:
     sens = Sensors(sc.sensors, seed=sc.seed)
     plant.set_state(s0)
 
+    step_us = median_us(ecu_step, 2000)
     return {
         "plant_integration": median_us(integrate, 500),
         "plant_codec": median_us(plant_codec, 3000),
-        "ecu_can_layer": median_us(can_layer, 3000)
+        # the C path's call beyond a task's (the bus-free loop pays that), or the Python layer's calls
+        "ecu_can_layer": (median_us(ecu_c_path, 2000) - step_us if c_path else median_us(can_layer, 3000))
         + status_share * median_us(lambda: layer.pack_status(1, 1e-5, 0.5, 100.0, 1e-3), 3000),
         "pythoncan_send_recv": math.nan,  # the floor, measured in every round (main)
         "frame_length": frames_per_period * median_us(lambda: bits(0x110, sensors[3], 8), 5000),
-        "ecu_step": median_us(ecu_step, 2000),
+        "ecu_step": step_us,
         # (the bus-free loop pays sensors, reference and the trace too)
         "trace": median_us(trace, 2000),
         "sensors": median_us(lambda: sens.sample(s0[0], s0[2], s0[3]), 3000),
@@ -508,7 +530,7 @@ def main() -> None:
     loops = ("sil_bus", "sil_nobus", "mil_bus", "mil_nobus")
     new = {k: med(new_runs, k) for k in loops}
     fpp = new_runs[0]["sil_frames_per_period"]
-    parts = parts_us(fpp, new_runs[0]["sil_actuation_us"])
+    parts = parts_us(fpp, new_runs[0]["sil_actuation_us"], os.environ.get("ASEHA_ECU_NODE", "auto") != "py")
     floor, floor_plain = statistics.median(floors), statistics.median(floors_plain)
     parts["pythoncan_send_recv"] = floor
     medium = statistics.median(mediums)
