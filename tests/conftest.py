@@ -58,6 +58,30 @@ def makefile_flags(variable: str, makefile: Path = FIRMWARE_MAKEFILE) -> list[st
 
 
 C_WARN = makefile_flags("WARN")  # -std=c99 -Wall -Wextra -Werror -pedantic -Wconversion ...
+SANITIZE = ["-fsanitize=address,undefined,float-cast-overflow", "-fno-sanitize-recover=all"]
+
+
+def run_sanitized_c(tmp: Path, name: str, sources: list[Path], includes: list[Path], extra: list[str]) -> int:
+    """Build the plain-C check program ``name`` from ``sources`` under ASan and UBSan (plus the
+    ``extra`` flags; a compiler without their runtimes is ``missing``), run it, and give the number
+    of checks it passed: its last line must be "<name>: N passed, 0 failed", with no sanitizer
+    report and exit status 0."""
+    cc = c_compiler("gcc", "cc")
+    exe = tmp / name
+    args = [cc, *C_WARN, *SANITIZE, *extra, "-O1", "-g", "-fno-omit-frame-pointer", "-ffp-contract=off"]
+    args += [f"-I{d}" for d in includes] + [str(f) for f in sources] + ["-lm", "-o", str(exe)]
+    proc = subprocess.run(args, capture_output=True, text=True, check=False)
+    if proc.returncode != 0 and ("asan" in proc.stderr or "ubsan" in proc.stderr):
+        missing("the C compiler lacks the sanitizer runtimes (libasan, libubsan)")
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    env = {**os.environ, "ASAN_OPTIONS": "detect_leaks=1", "UBSAN_OPTIONS": "print_stacktrace=1"}
+    run = subprocess.run([str(exe)], capture_output=True, text=True, check=False, env=env, timeout=300)
+    out = run.stdout + run.stderr
+    assert run.returncode == 0, out
+    m = re.fullmatch(rf"{name}: (\d+) passed, (\d+) failed", run.stdout.strip().splitlines()[-1])
+    assert m is not None and m.group(2) == "0", out
+    assert "runtime error" not in out and "AddressSanitizer" not in out, out
+    return int(m.group(1))
 
 
 @pytest.fixture(scope="session")

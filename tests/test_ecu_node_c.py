@@ -9,15 +9,12 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import os
-import re
-import subprocess
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
-from conftest import C_WARN, c_compiler, host_firmware, missing
+from conftest import host_firmware, run_sanitized_c
 
 from ecu_emulator.bench import ecu_node, ecu_node_c, slot_reference
 from ecu_emulator.bench.over_bus import BusOptions, run_over_bus
@@ -211,23 +208,8 @@ def test_both_node_paths_under_sanitizers(tmp_path: Path) -> None:
     helpers under ASan and UBSan: seeded random frames, times, windows and histories through
     bench_ecu_node_rx and bench_plant_command, every answer one of the documented ones and
     within its contract, each many times."""
-    cc = c_compiler("gcc", "cc")
     fw = Path(__file__).resolve().parents[1] / "firmware"
-    exe = tmp_path / "host_bench_nodes"
-    san = ["-fsanitize=address,undefined,float-cast-overflow", "-fno-sanitize-recover=all"]
-    args = [cc, *C_WARN, *san, "-O1", "-g", "-fno-omit-frame-pointer", "-ffp-contract=off"]
-    args += [f"-I{fw / d}" for d in ("src", "generated", "host", "tests")]
-    sources = sorted((fw / "src").glob("*.c")) + sorted((fw / "generated").glob("*.c"))
-    sources += sorted((fw / "host").glob("*.c"))
-    args += [str(fw / "tests" / "host_bench_nodes.c"), *map(str, sources), "-lm", "-o", str(exe)]
-    proc = subprocess.run(args, capture_output=True, text=True, check=False)
-    if proc.returncode != 0 and ("asan" in proc.stderr or "ubsan" in proc.stderr):
-        missing("the C compiler lacks the sanitizer runtimes (libasan, libubsan)")
-    assert proc.returncode == 0, proc.stdout + proc.stderr
-    env = {**os.environ, "ASAN_OPTIONS": "detect_leaks=1", "UBSAN_OPTIONS": "print_stacktrace=1"}
-    run = subprocess.run([str(exe)], capture_output=True, text=True, check=False, env=env, timeout=300)
-    out = run.stdout + run.stderr
-    assert run.returncode == 0, out
-    m = re.fullmatch(r"host_bench_nodes: (\d+) passed, (\d+) failed", run.stdout.strip().splitlines()[-1])
-    assert m is not None and int(m.group(1)) > 20000 and m.group(2) == "0", out
-    assert "runtime error" not in out and "AddressSanitizer" not in out, out
+    sources = [fw / "tests" / "host_bench_nodes.c", *sorted((fw / "src").glob("*.c"))]
+    sources += sorted((fw / "generated").glob("*.c")) + sorted((fw / "host").glob("*.c"))
+    includes = [fw / d for d in ("src", "generated", "host", "tests")]
+    assert run_sanitized_c(tmp_path, "host_bench_nodes", sources, includes, []) > 20000

@@ -19,15 +19,13 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
-import os
 import re
 import struct
-import subprocess
 from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import C_WARN, c_compiler, host_firmware, missing
+from conftest import host_firmware, run_sanitized_c
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -481,30 +479,12 @@ def test_c_profiles_and_rk4_under_sanitizers(tmp_path: Path) -> None:
     """firmware/tests/host_bench_plant.c with host/bench_plant.c under ASan and UBSan (with the
     float-cast and float-division checks): every kind at the awkward doubles, malformed trees,
     the RK4 and right-hand side with the profiles in C equal to the ones given the values."""
-    cc = c_compiler("gcc", "cc")
-    exe = tmp_path / "host_bench_plant"
     fw_dir = Path(__file__).resolve().parents[1] / "firmware"
-    san = ["-fsanitize=address,undefined,float-cast-overflow,float-divide-by-zero", "-fno-sanitize-recover=all"]
-    args = [cc, *C_WARN, *san, "-O1", "-g", "-fno-omit-frame-pointer", "-ffp-contract=off"]
-    args += [f"-I{fw_dir / 'host'}", f"-I{fw_dir / 'tests'}"]
-    args += [
-        str(fw_dir / "tests" / "host_bench_plant.c"),
-        str(fw_dir / "host" / "bench_plant.c"),
-        "-lm",
-        "-o",
-        str(exe),
-    ]
-    proc = subprocess.run(args, capture_output=True, text=True, check=False)
-    if proc.returncode != 0 and ("asan" in proc.stderr or "ubsan" in proc.stderr):
-        missing("the C compiler lacks the sanitizer runtimes (libasan, libubsan)")
-    assert proc.returncode == 0, proc.stdout + proc.stderr
-    env = {**os.environ, "ASAN_OPTIONS": "detect_leaks=1", "UBSAN_OPTIONS": "print_stacktrace=1"}
-    run = subprocess.run([str(exe)], capture_output=True, text=True, check=False, env=env, timeout=120)
-    out = run.stdout + run.stderr
-    assert run.returncode == 0, out
-    m = re.fullmatch(r"host_bench_plant: (\d+) passed, (\d+) failed", run.stdout.strip().splitlines()[-1])
-    assert m is not None and int(m.group(1)) > 200 and m.group(2) == "0", out
-    assert "runtime error" not in out and "AddressSanitizer" not in out, out
+    sources = [fw_dir / "tests" / "host_bench_plant.c", fw_dir / "host" / "bench_plant.c"]
+    passed = run_sanitized_c(
+        tmp_path, "host_bench_plant", sources, [fw_dir / "host", fw_dir / "tests"], ["-fsanitize=float-divide-by-zero"]
+    )
+    assert passed > 200
 
 
 def test_an_advance_from_its_own_state_equals_plant_whatever_came_between(fw: Firmware) -> None:

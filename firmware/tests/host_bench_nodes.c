@@ -22,6 +22,7 @@
 #include "ecu.h"
 #include "ecu_can.h"
 
+#include "host_plant.h"
 #include "test_check.h"
 
 static uint64_t g_seed = 0x9E3779B97F4A7C15ULL;
@@ -152,32 +153,9 @@ static void check_ecu_node(void)
     }
 }
 
-static bench_plant_t plant(void)
-{
-    bench_plant_t p;
-    memset(&p, 0, sizeof p);
-    p.umax = 2.5;
-    p.kq = 4e-8;
-    p.Ps = 2.1e7;
-    p.P0 = 1e5;
-    p.Ap = 3.1e-3;
-    p.Ar = 1.6e-3;
-    p.cip = 2e-13;
-    p.cep = 1e-13;
-    p.be = 7e8;
-    p.B = 1e3;
-    p.mg = 300.0 * 9.81;
-    p.inv_m = 1.0 / 300.0;
-    p.Vp0 = 4e-4;
-    p.Vr0 = 3e-4;
-    p.c_li = 2.0 * p.cip / (p.Ap + p.Ar);
-    p.jerk_flow = 300.0 / p.Ap;
-    return p;
-}
-
 static void check_plant_command(void)
 {
-    const bench_plant_t p = plant();
+    const bench_plant_t p = host_plant(0.0);
     bench_profile_t sine;
     memset(&sine, 0, sizeof sine);
     sine.kind = BENCH_PROFILE_SINE;

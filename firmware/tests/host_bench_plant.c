@@ -11,6 +11,7 @@
  * with plant_sim is tests/test_plant_c.py's.
  */
 #include "bench_plant.h"
+#include "host_plant.h"
 #include "test_check.h"
 
 #include <float.h>
@@ -199,31 +200,6 @@ static void check_sums(void)
     CHECK(r == BENCH_PROFILE_MALFORMED);
 }
 
-static bench_plant_t plant(double tau)
-{
-    bench_plant_t p;
-    memset(&p, 0, sizeof p);
-    p.tau = tau;
-    p.umax = 2.5;
-    p.kq = 4e-8;
-    p.Ps = 2.1e7;
-    p.P0 = 1e5;
-    p.Ap = 3.1e-3;
-    p.Ar = 1.6e-3;
-    p.cip = 2e-13;
-    p.cep = 1e-13;
-    p.be = 7e8;
-    p.B = 1e3;
-    p.mg = 300.0 * 9.81;
-    p.inv_m = 1.0 / 300.0;
-    p.Vp0 = 4e-4;
-    p.Vr0 = 3e-4;
-    p.c_li = 2.0 * p.cip / (p.Ap + p.Ar);
-    p.jerk_flow = 300.0 / p.Ap;
-    p.remark2 = (tau > 0.0) ? 1 : 0;
-    return p;
-}
-
 static void check_rk4(void)
 {
     bench_profile_t force[3];
@@ -243,7 +219,7 @@ static void check_rk4(void)
     for (uint32_t c = 0u; c < 3u; c++)
     {
         const bench_disturbances_t *d = &cases[c];
-        bench_plant_t p = plant((c == 1u) ? 2e-3 : 0.0);
+        bench_plant_t p = host_plant((c == 1u) ? 2e-3 : 0.0);
         for (uint32_t n = 1u; n <= 4u; n++)
         {
             double s0[5] = {0.01, -0.02, 9e6, 1.1e7, 0.3};
@@ -289,7 +265,7 @@ static void check_rk4(void)
     }
     /* no disturbances at all: the time still advances, by the same additions */
     const bench_disturbances_t none = {NULL, 0u, NULL, 0u};
-    bench_plant_t p = plant(0.0);
+    bench_plant_t p = host_plant(0.0);
     double s[5] = {0.0, 0.0, 9e6, 1.1e7, 0.0};
     double rate[5];
     double t = 0.1;
