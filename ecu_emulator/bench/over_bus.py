@@ -126,103 +126,108 @@ def run_over_bus(
         frame_bits=host_c.c_frame_bits(fw) if fw is not None else codec.frame_bits,
         frame_bits_address=host_c.c_frame_bits_address(fw) if fw is not None else 0,
     )
-    plant = make_plant(fw, sc.plant, sc.build_disturbances())
-    s0 = initial_state(sc)
-    plant.set_state(s0)
-    model = ThirdOrderModel(PlantParams())
-    d_ext_of = make_true_d_ext(fw, plant, model)  # the trace's d_ext (the model's terms in C)
-    # One row per sensor sample: the plant's true state at the sampling instant, completed with the
-    # ECU's output computed from that very sample when it arrives (NaN if the frame never did).
-    rows: list[list[float]] = []
-    row_of_sample: dict[int, int] = {}
+    try:  # the medium's bus is open from here: shut it if building the run fails
+        plant = make_plant(fw, sc.plant, sc.build_disturbances())
+        s0 = initial_state(sc)
+        plant.set_state(s0)
+        model = ThirdOrderModel(PlantParams())
+        d_ext_of = make_true_d_ext(fw, plant, model)  # the trace's d_ext (the model's terms in C)
+        # One row per sensor sample: the plant's true state at the sampling instant, completed with the
+        # ECU's output computed from that very sample when it arrives (NaN if the frame never did).
+        rows: list[list[float]] = []
+        row_of_sample: dict[int, int] = {}
 
-    # the reference at each sampling instant, computed once: the rows' x_d and the ECU's releases
-    refs = SlotReference(lambda t: reference(sc, t), o.plant_phase_us, T_us)
+        # the reference at each sampling instant, computed once: the rows' x_d and the ECU's releases
+        refs = SlotReference(lambda t: reference(sc, t), o.plant_phase_us, T_us)
 
-    # The plant's rate at a sample (the trace's acceleration and d_ext) is the first stage of the
-    # next advance from it when that advance integrates the same command (``PlantNode.sample_rate``:
-    # the same doubles as ``plant.rhs`` there, one C call less per period); a row waits for it
-    # until the next sample or the end of the run, else it is computed at the sample's t, s and u.
-    unsettled: list[tuple[list[float], int, float, list[float], float]] = []
+        # The plant's rate at a sample (the trace's acceleration and d_ext) is the first stage of the
+        # next advance from it when that advance integrates the same command (``PlantNode.sample_rate``:
+        # the same doubles as ``plant.rhs`` there, one C call less per period); a row waits for it
+        # until the next sample or the end of the run, else it is computed at the sample's t, s and u.
+        unsettled: list[tuple[list[float], int, float, list[float], float]] = []
 
-    def settle() -> None:
-        row, t_us, t, s, u = unsettled.pop()
-        sr = pnode.sample_rate
-        rate = sr[2] if sr is not None and sr[0] == t_us and sr[1] is u else plant.rhs(t, s, u)
-        row[ACC], row[D_EXT] = d_ext_of(t, s, u, rate)
+        def settle() -> None:
+            row, t_us, t, s, u = unsettled.pop()
+            sr = pnode.sample_rate
+            rate = sr[2] if sr is not None and sr[0] == t_us and sr[1] is u else plant.rhs(t, s, u)
+            row[ACC], row[D_EXT] = d_ext_of(t, s, u, rate)
 
-    def on_sample(t_us: int, m: Measurement, u: float) -> None:
-        if unsettled:
-            settle()
-        t = t_us * 1e-6
-        s = plant.s
-        row_of_sample[t_us] = len(rows)
-        row = new_row(t, s, math.nan, refs.at((t_us - o.plant_phase_us) // T_us).x, u, math.nan)
-        rows.append(row)
-        unsettled.append((row, t_us, t, s, u))
-        if progress is not None and len(rows) % 200 == 0:
-            progress(len(rows) / n)
+        def on_sample(t_us: int, m: Measurement, u: float) -> None:
+            if unsettled:
+                settle()
+            t = t_us * 1e-6
+            s = plant.s
+            row_of_sample[t_us] = len(rows)
+            row = new_row(t, s, math.nan, refs.at((t_us - o.plant_phase_us) // T_us).x, u, math.nan)
+            rows.append(row)
+            unsettled.append((row, t_us, t, s, u))
+            if progress is not None and len(rows) % 200 == 0:
+                progress(len(rows) / n)
 
-    horizons: list[float] = []
+        horizons: list[float] = []
 
-    def on_output(t_us: int, out: EcuOutput, sample_us: int) -> None:
-        horizons.append(out.horizon_us)
-        i = row_of_sample.pop(sample_us, None)
-        if i is None:
-            return
-        set_ecu(rows[i], out)
+        def on_output(t_us: int, out: EcuOutput, sample_us: int) -> None:
+            horizons.append(out.horizon_us)
+            i = row_of_sample.pop(sample_us, None)
+            if i is None:
+                return
+            set_ecu(rows[i], out)
 
-    pnode = PlantNode(
-        sched,
-        medium,
-        plant,
-        Sensors(sc.sensors, seed=sc.seed),
-        u0=s0[4],
-        period_us=T_us,
-        phase_us=o.plant_phase_us,
-        max_step_s=ps.ecu.T / sc.plant_substeps,
-        on_sample=on_sample,
-        hold_us=o.plant_hold_us,
-        quantize_command=sc.command_quantizer(),
-        plant_codec=CPlantCodec(fw) if fw is not None else None,
-    )
-    algo = make_ecu(backend, ps, observer, controller)
-    can_layer = make_can_layer(backend, 3 * T_us)  # stale after three periods without a sample
-    enode = EcuNode(
-        sched,
-        medium,
-        algo,
-        refs,
-        o.release,
-        T_us,
-        o.plant_phase_us + o.ecu_phase_us,
-        o.compute_us,
-        o.status_every,
-        on_output=on_output,
-        can_layer=can_layer,
-        grid_phase_us=o.plant_phase_us,
-    )
-    lat_all = round(o.latency_ms * 1000.0)
-    for msg in codec.DB.messages:
-        lat = o.latency_us.get(msg.name, lat_all)
-        if lat:
-            for node in ("PLANT", "ECU"):
-                medium.set_latency(node, msg.frame_id, lat)
-    ecu_models = canonical_order([*ecu_stages, *plan.rx["ECU"]])
-    if ecu_models:
-        medium.set_faults("ECU", FaultPipeline(ecu_models, seed=sc.seed))
-    plant_models = canonical_order([*plant_stages, *plan.rx["PLANT"]])
-    if plant_models:
-        medium.set_faults("PLANT", FaultPipeline(plant_models, seed=sc.seed + 1))
-    sources = [*ecu_sources, *plant_sources, *plan.sources]
-    foreign = ForeignNode(sched, medium, sources, seed=sc.seed + 2) if sources else None
-    writer = None
-    lpath: Path | None = None
-    if o.log_dir is not None:
-        o.log_dir.mkdir(parents=True, exist_ok=True)
-        lpath = log_path(o.log_dir, o.log_format)
-        writer = open_writer(lpath, o.log_format)
-        medium.listeners.append(writer)
+        pnode = PlantNode(
+            sched,
+            medium,
+            plant,
+            Sensors(sc.sensors, seed=sc.seed),
+            u0=s0[4],
+            period_us=T_us,
+            phase_us=o.plant_phase_us,
+            max_step_s=ps.ecu.T / sc.plant_substeps,
+            on_sample=on_sample,
+            hold_us=o.plant_hold_us,
+            quantize_command=sc.command_quantizer(),
+            plant_codec=CPlantCodec(fw) if fw is not None else None,
+        )
+        algo = make_ecu(backend, ps, observer, controller)
+        can_layer = make_can_layer(backend, 3 * T_us)  # stale after three periods without a sample
+        enode = EcuNode(
+            sched,
+            medium,
+            algo,
+            refs,
+            o.release,
+            T_us,
+            o.plant_phase_us + o.ecu_phase_us,
+            o.compute_us,
+            o.status_every,
+            on_output=on_output,
+            can_layer=can_layer,
+            grid_phase_us=o.plant_phase_us,
+        )
+        lat_all = round(o.latency_ms * 1000.0)
+        for msg in codec.DB.messages:
+            lat = o.latency_us.get(msg.name, lat_all)
+            if lat:
+                for node in ("PLANT", "ECU"):
+                    medium.set_latency(node, msg.frame_id, lat)
+        ecu_models = canonical_order([*ecu_stages, *plan.rx["ECU"]])
+        if ecu_models:
+            medium.set_faults("ECU", FaultPipeline(ecu_models, seed=sc.seed))
+        plant_models = canonical_order([*plant_stages, *plan.rx["PLANT"]])
+        if plant_models:
+            medium.set_faults("PLANT", FaultPipeline(plant_models, seed=sc.seed + 1))
+        sources = [*ecu_sources, *plant_sources, *plan.sources]
+        foreign = ForeignNode(sched, medium, sources, seed=sc.seed + 2) if sources else None
+        writer = None
+        lpath: Path | None = None
+        if o.log_dir is not None:
+            o.log_dir.mkdir(parents=True, exist_ok=True)
+            lpath = log_path(o.log_dir, o.log_format)
+            writer = open_writer(lpath, o.log_format)
+            medium.listeners.append(writer)
+    except BaseException:
+        medium.shutdown()
+        raise
+
     diverged: str | None = None
     wall0 = time.perf_counter()
     t_end = o.plant_phase_us + (n - 1) * T_us
