@@ -1,9 +1,10 @@
 """The options with a closed set of values, as ``Literal`` types, and the one check of a string
 against them (CLI, scenario and option files, the bench's own arguments all go through
-:func:`choice`)."""
+:func:`choice`); :func:`env_choice` checks the bench's environment switches the same way."""
 
 from __future__ import annotations
 
+import os
 from typing import Literal, TypeVar, get_args
 
 Backend = Literal["mil", "sil"]  # the float reference, or the firmware through cffi
@@ -26,3 +27,16 @@ def choice(what: str, value: str, allowed: tuple[T, ...]) -> T:
         if a == v:
             return a
     raise ValueError(f"{what} must be one of {', '.join(allowed)}, got {value!r}")
+
+
+class EnvOptionError(ValueError):
+    """An environment switch set to a value it does not take (the message names it, one line)."""
+
+
+def env_choice(name: str, allowed: tuple[str, ...], error: type[Exception] = EnvOptionError) -> str:
+    """The environment variable ``name`` (case and blanks ignored; unset or empty: the first of
+    ``allowed``) as one of ``allowed``, else ``error`` naming the variable and its values."""
+    value = os.environ.get(name, "").strip().lower() or allowed[0]
+    if value not in allowed:
+        raise error(f"{name} must be one of {', '.join(allowed)}, not {value!r}")
+    return value

@@ -171,12 +171,13 @@ class EcuNode:
             # NO_REF: a slot beyond the C's window of the reference: released here, window moved on
             sample = self.can.latest()
             assert sample is not None
-            c.move_window(self._slot(t_us, sample.counter))
+            k = self._slot(t_us, sample.counter)
+            c.move_window(k)
         else:
             sample = self.can.rx(t_us, fid, bytes(msg.data))
             if sample is None:
                 return
-        k = self._slot(t_us, sample.counter)
+            k = self._slot(t_us, sample.counter)
         if k <= self.k_last:
             self.tasks.late += 1
             return
@@ -186,8 +187,7 @@ class EcuNode:
 
     def _slot(self, t_us: int, counter: int) -> int:
         """The slot of a sample with alive counter ``counter`` arrived at ``t_us``."""
-        latest = (t_us - self.grid_phase_us) // self.period_us
-        return latest - ((latest - (counter - 1)) % 16)  # slot_of(counter, latest), inline
+        return slot_of(counter, (t_us - self.grid_phase_us) // self.period_us)
 
     # -- releases ---------------------------------------------------------------------------------
     def _timer(self, t_us: int) -> None:

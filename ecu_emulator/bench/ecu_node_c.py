@@ -11,19 +11,15 @@ compute time. The node still takes the Python path for everything else (see ``Ec
 
 from __future__ import annotations
 
-import os
 from typing import Any
 
 from ecu_emulator.bench.slot_reference import SlotReference
 from ecu_emulator.ecu.interface import CanLayer, EcuAlgorithm
 from ecu_emulator.ecu.sil.can_layer import Q_CMD_AGE, Q_P, Q_X, CCanLayer
 from ecu_emulator.ecu.sil.task import SilEcu
+from ecu_emulator.options import env_choice
 
 ENV = "ASEHA_ECU_NODE"  # "auto" (default): the C path where it applies; "py": never
-
-
-class NodePathError(ValueError):
-    """A bad ``ASEHA_ECU_NODE``."""
 
 
 class CNodePath:
@@ -57,10 +53,7 @@ class CNodePath:
 def c_path(can: CanLayer, algo: EcuAlgorithm, refs: SlotReference, release: str, compute_us: int) -> CNodePath | None:
     """The C path for a node of this configuration, or None where it does not apply (see the
     module doc) or ``ASEHA_ECU_NODE=py`` asks for the Python path."""
-    mode = os.environ.get(ENV, "auto").strip().lower() or "auto"
-    if mode not in ("auto", "py"):
-        raise NodePathError(f"{ENV} must be one of auto, py, not {mode!r}")
-    if mode == "py" or release != "arrival" or compute_us != 0:
+    if env_choice(ENV, ("auto", "py")) == "py" or release != "arrival" or compute_us != 0:
         return None
     if type(can) is not CCanLayer or type(algo) is not SilEcu:
         return None

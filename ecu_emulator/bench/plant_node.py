@@ -149,7 +149,7 @@ class PlantNode:
             steps = self._steps.get(t_us - start)
             if steps is None:
                 steps = self._steps_of(t_us - start)
-            f: Command | None = cp.command(data, self.u, steps[0] / steps[1], steps[1], t_us)
+            f: Command | None = cp.command(data, self.u, steps[0] / steps[1], steps[1])
             if f is not None:  # advance_to's end, its twin
                 if start == self._sampled_us:
                     self.sample_rate = (start, self.u, self.plant.start_rate)

@@ -13,19 +13,15 @@ off; tests/test_plant_node_c.py shows both give the same runs.
 
 from __future__ import annotations
 
-import os
 from typing import Any
 
 from ecu_emulator.bench.plant_c import CPlant
 from ecu_emulator.bench.plant_codec import _E2E_OK, Command, CPlantCodec
 from ecu_emulator.canbus import codec
+from ecu_emulator.options import env_choice
 from plant_sim.plant import PlantLimitError
 
 ENV = "ASEHA_PLANT_NODE"  # "auto" (default): the C path where it applies; "py": never
-
-
-class PlantPathError(ValueError):
-    """A bad ``ASEHA_PLANT_NODE``."""
 
 
 class PlantCPath:
@@ -39,10 +35,10 @@ class PlantCPath:
         self._fields_bytes = ffi.buffer(self._fields)
         self._rx = pc._valve_rx
 
-    def command(self, data: bytes, u_held: float, h: float, n: int, t_us: int) -> Command | None:
-        """The ValveCommand ``data`` arrived at ``t_us``, with the plant advanced to then by ``n``
-        RK4 steps of ``h`` under ``u_held`` (the caller's advance_to, whose bookkeeping it does);
-        None: not the usual case, nothing changed."""
+    def command(self, data: bytes, u_held: float, h: float, n: int) -> Command | None:
+        """The ValveCommand ``data`` just arrived, with the plant advanced to then by ``n`` RK4
+        steps of ``h`` under ``u_held`` (the step of the caller's advance_to, which does the
+        node's part of its bookkeeping); None: not the usual case, nothing changed."""
         p, rx = self.plant, self._rx
         last = rx.last_valid_counter
         sb, tb, rate = p._sbuf, p._tbuf, p._rate
@@ -80,10 +76,7 @@ class PlantCPath:
 def plant_c_path(plant: object, pc: object) -> PlantCPath | None:
     """The C path for this plant and codec, or None where it does not apply (see the module doc)
     or ``ASEHA_PLANT_NODE=py`` asks for the Python path."""
-    mode = os.environ.get(ENV, "auto").strip().lower() or "auto"
-    if mode not in ("auto", "py"):
-        raise PlantPathError(f"{ENV} must be one of auto, py, not {mode!r}")
-    if mode == "py" or type(plant) is not CPlant or type(pc) is not CPlantCodec:
+    if env_choice(ENV, ("auto", "py")) == "py" or type(plant) is not CPlant or type(pc) is not CPlantCodec:
         return None
     lib: Any = pc.lib
     if plant._d is None or plant._ffi is not pc.ffi or not hasattr(lib, "bench_plant_command"):

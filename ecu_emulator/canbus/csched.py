@@ -27,6 +27,7 @@ from pathlib import Path
 from typing import Any
 
 from ecu_emulator.hostbuild import compiler_cause, file_lock, load_extension
+from ecu_emulator.options import env_choice
 
 SOURCE = Path(__file__).with_name("csched.c")
 BUILD_DIR = Path(__file__).resolve().parents[2] / "build" / "csched"
@@ -42,10 +43,7 @@ class SchedulerBuildError(RuntimeError):
 
 def scheduler_mode() -> str:
     """``ASEHA_SCHED`` (default ``auto``), checked."""
-    mode = os.environ.get("ASEHA_SCHED", "auto").strip().lower() or "auto"
-    if mode not in MODES:
-        raise SchedulerBuildError(f"ASEHA_SCHED must be one of {', '.join(MODES)}, not {mode!r}")
-    return mode
+    return env_choice("ASEHA_SCHED", MODES, SchedulerBuildError)
 
 
 def _compiler() -> list[str]:

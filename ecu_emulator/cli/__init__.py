@@ -9,8 +9,6 @@ import sys
 from collections.abc import Sequence
 from typing import NoReturn
 
-from ecu_emulator.bench.ecu_node_c import NodePathError
-from ecu_emulator.bench.plant_node_c import PlantPathError
 from ecu_emulator.canbus.buslog import LogReadError
 from ecu_emulator.canbus.csched import SchedulerBuildError
 from ecu_emulator.canbus.faults import FaultConfigError
@@ -20,6 +18,7 @@ from ecu_emulator.cli.args import OutputDirError
 from ecu_emulator.config import ConfigError
 from ecu_emulator.ecu.factory import SilUnsupportedError
 from ecu_emulator.ecu.sil.build import FirmwareBuildError
+from ecu_emulator.options import EnvOptionError
 from ecu_emulator.report.paper import PaperOptionError
 from ecu_emulator.scenario import ScenarioError
 from ecu_emulator.sweep.grid import GridError
@@ -58,8 +57,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         GridError,
         FaultConfigError,
         SchedulerBuildError,
-        NodePathError,
-        PlantPathError,
+        EnvOptionError,
     ) as exc:
         print(f"aseha: error: {exc}", file=sys.stderr)
         return 2
